@@ -1,0 +1,121 @@
+"""Rigid-body dynamics on a batch of states, from Pinocchio.
+
+The equation of motion is ``M(q) a + C(q, v) v + G(q) = tau``. All functions here take and
+return arrays of shape ``(B, n)`` (one state per row) for a batch of ``B`` independent
+states; a single state is ``B = 1``. These are the only Pinocchio dynamics calls in arm3dof.
+
+Pinocchio's parallel algorithms (``abaInParallel``, ``rneaInParallel``) want one state per
+*column*: a C-ordered ``(B, n)`` array's transpose is exactly such a Fortran-ordered
+``(n, B)`` view, so no copy is made either way.
+
+The Coriolis term with a vector other than ``v`` follows from RNEA by polarisation, because
+Pinocchio's ``C`` is the Christoffel matrix (``C(q, v) w`` is symmetric bilinear in v, w)::
+
+    C(q, v) w = [rnea(q, v + w, 0) - rnea(q, v - w, 0)] / 4
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import Robot
+
+__all__ = ["Dynamics"]
+
+
+class Dynamics:
+    """Batched forward and inverse dynamics of one robot model.
+
+    Args:
+        robot: the robot whose ``model`` is used.
+        threads: threads for Pinocchio's parallel algorithms. One is the safe default on
+            shared cores; two pay off on a dedicated 2-core machine for batches of tens.
+    """
+
+    def __init__(self, robot: Robot | pin.Model, threads: int = 1) -> None:
+        model = robot.model if isinstance(robot, Robot) else robot
+        if threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        self.model = model
+        self.data = model.createData()
+        self.threads = int(threads)
+        self.pool = pin.ModelPool(model, max(self.threads, 1))
+        self.nq, self.nv = int(model.nq), int(model.nv)
+
+    # -- helpers -------------------------------------------------------------------------
+    @staticmethod
+    def _rows(x: np.ndarray, n: int, what: str) -> np.ndarray:
+        """``x`` as a C-ordered float (B, n) array."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != n:
+            raise ValueError(f"{what} must have shape (B, {n}) or ({n},), got {x.shape}")
+        return np.ascontiguousarray(x)
+
+    def _out(self, out: np.ndarray | None, batch: int) -> np.ndarray:
+        if out is None:
+            return np.empty((batch, self.nv))
+        if out.shape != (batch, self.nv) or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous ({batch}, {self.nv}) array")
+        return out
+
+    # -- batched algorithms --------------------------------------------------------------
+    def aba(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Forward dynamics ``a = M⁻¹ (tau − C v − G)`` [rad/s²], shape (B, nv)."""
+        q, v, tau = self._rows(q, self.nq, "q"), self._rows(v, self.nv, "v"), self._rows(
+            tau, self.nv, "tau"
+        )
+        out = self._out(out, q.shape[0])
+        pin.abaInParallel(self.threads, self.pool, q.T, v.T, tau.T, out.T)
+        return out
+
+    def rnea(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Inverse dynamics ``tau = M a + C v + G`` [N·m], shape (B, nv)."""
+        q, v, a = self._rows(q, self.nq, "q"), self._rows(v, self.nv, "v"), self._rows(
+            a, self.nv, "a"
+        )
+        out = self._out(out, q.shape[0])
+        pin.rneaInParallel(self.threads, self.pool, q.T, v.T, a.T, out.T)
+        return out
+
+    forward_dynamics = aba
+    inverse_dynamics = rnea
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalised gravity ``G(q)`` [N·m], shape (B, nv)."""
+        q = self._rows(q, self.nq, "q")
+        zero = np.zeros((q.shape[0], self.nv))
+        return self.rnea(q, zero, zero)
+
+    def coriolis_times(self, q: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``C(q, v) w`` [N·m] by RNEA polarisation (no Coriolis matrix formed), (B, nv)."""
+        q, v, w = self._rows(q, self.nq, "q"), self._rows(v, self.nv, "v"), self._rows(
+            w, self.nv, "w"
+        )
+        zero = np.zeros_like(v)
+        plus = self.rnea(q, v + w, zero)
+        minus = self.rnea(q, v - w, zero)
+        return 0.25 * (plus - minus)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` [kg·m²], shape (B, nv, nv), symmetric."""
+        q = self._rows(q, self.nq, "q")
+        out = np.empty((q.shape[0], self.nv, self.nv))
+        for b, qb in enumerate(q):
+            m = pin.crba(self.model, self.data, qb)
+            out[b] = np.triu(m) + np.triu(m, 1).T
+        return out
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Christoffel Coriolis/centripetal matrix ``C(q, v)`` [N·m·s], (B, nv, nv)."""
+        q, v = self._rows(q, self.nq, "q"), self._rows(v, self.nv, "v")
+        out = np.empty((q.shape[0], self.nv, self.nv))
+        for b in range(q.shape[0]):
+            out[b] = pin.computeCoriolisMatrix(self.model, self.data, q[b], v[b])
+        return out
