@@ -44,6 +44,10 @@ class Dynamics:
         self.nq, self.nv = int(model.nq), int(model.nv)
 
     # -- helpers -------------------------------------------------------------------------
+    def _threads(self, batch: int) -> int:
+        """Threads worth using for ``batch`` states: one below 16 states per thread."""
+        return max(1, min(self.threads, batch // 16))
+
     @staticmethod
     def _rows(x: np.ndarray, n: int, what: str) -> np.ndarray:
         """``x`` as a C-ordered float (B, n) array."""
@@ -70,7 +74,7 @@ class Dynamics:
             tau, self.nv, "tau"
         )
         out = self._out(out, q.shape[0])
-        pin.abaInParallel(self.threads, self.pool, q.T, v.T, tau.T, out.T)
+        pin.abaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, tau.T, out.T)
         return out
 
     def rnea(
@@ -81,7 +85,7 @@ class Dynamics:
             a, self.nv, "a"
         )
         out = self._out(out, q.shape[0])
-        pin.rneaInParallel(self.threads, self.pool, q.T, v.T, a.T, out.T)
+        pin.rneaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, a.T, out.T)
         return out
 
     forward_dynamics = aba

@@ -1,15 +1,34 @@
 """The closed-loop simulator: digital control with zero-order hold, RK4 plant.
 
-(Work in progress: the simulator itself follows; ``SimResult`` is its typed result.)
+One simulator, batched: ``B`` independent runs advance in lock-step (state arrays of shape
+``(B, n)``); a single run is ``B = 1``, a PSO swarm or a Monte-Carlo sweep is a batch.
+
+Each control period ``h`` the controller is evaluated on the sampled state and its torque is
+held while the plant ``M θ̈ + C θ̇ + G + F(θ̇) + τd = u`` (3.60) is integrated by classic RK4
+over ``substeps`` equal steps. Friction ``F`` acts inside every RK4 stage; the disturbance
+``τd`` is sampled at the control instants and held like the torque. The plant may use a
+different model (another :class:`~arm3dof.dynamics.Dynamics`) from the controller's.
+
+A run diverges when its state becomes non-finite or a joint speed passes ``max_speed``. A
+batch of one raises :class:`~arm3dof.exceptions.Diverged` naming the time; in a larger batch
+the run is marked (``SimResult.diverged``), its samples from then on are NaN, and the other
+runs carry on.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
-__all__ = ["SimResult"]
+from .controllers.base import Controller
+from .dynamics import Dynamics
+from .exceptions import ConfigError, Diverged
+from .perturbations import Disturbance, Friction
+from .references import Reference
+
+__all__ = ["SimResult", "simulate", "time_grid"]
 
 
 @dataclass(frozen=True)
@@ -77,3 +96,182 @@ class SimResult:
             diverged_at=self.diverged_at[sl], joint_names=self.joint_names,
             controller=self.controller, scenario=self.scenario, h=self.h, config=self.config,
         )
+
+
+def time_grid(duration: float, h: float) -> np.ndarray:
+    """The control instants ``0, h, 2h, ..., duration`` [s], shape (steps + 1,).
+
+    Raises:
+        ConfigError: ``h`` not > 0, ``duration`` not > 0, or not a whole number of periods.
+    """
+    if not (np.isfinite(h) and h > 0):
+        raise ConfigError(f"the control period h must be > 0 s, got {h}")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"the duration must be > 0 s, got {duration}")
+    steps = round(duration / h)
+    if steps < 1 or abs(steps * h - duration) > 1e-9 * max(1.0, duration):
+        raise ConfigError(
+            f"the duration ({duration} s) must be a whole number of control periods ({h} s)"
+        )
+    return np.arange(steps + 1) * h
+
+
+def simulate(
+    plant: Dynamics,
+    controller: Controller,
+    reference: Reference,
+    q0: np.ndarray,
+    v0: np.ndarray | None = None,
+    *,
+    duration: float = 10.0,
+    h: float = 0.01,
+    substeps: int = 1,
+    friction: Friction | None = None,
+    disturbance: Disturbance | None = None,
+    max_speed: float = 1e3,
+    on_divergence: Literal["auto", "raise", "mark"] = "auto",
+    scenario: str = "",
+    joint_names: tuple[str, ...] = (),
+) -> SimResult:
+    """Simulate ``controller.batch`` closed-loop runs of ``plant`` from ``q0, v0``.
+
+    Args:
+        plant: the plant's dynamics (nq = nv).
+        controller: the controller (its batch size ``B`` sets the batch; gains per row).
+        reference: the reference trajectory, shared by all runs.
+        q0: initial positions [rad], (n,) or (B, n).
+        v0: initial velocities [rad/s], (n,) or (B, n); zero by default.
+        duration: simulated time [s], a whole number of control periods.
+        h: control period [s] (the thesis: 0.01).
+        substeps: RK4 steps per control period (plant step ``h / substeps``).
+        friction: joint friction on the plant (None: none).
+        disturbance: disturbance torques on the plant (None: none).
+        max_speed: a joint speed beyond this [rad/s] counts as divergence.
+        on_divergence: ``"raise"``, ``"mark"``, or ``"auto"`` (raise for B = 1, else mark).
+        scenario: a name recorded in the result.
+        joint_names: recorded in the result.
+
+    Raises:
+        Diverged: a run diverged and ``on_divergence`` says raise.
+        ConfigError: inconsistent times or shapes.
+    """
+    if plant.nq != plant.nv:
+        raise ConfigError("the simulator needs nq == nv (revolute/prismatic joints)")
+    n, batch = plant.nv, controller.batch
+    if controller.n != n:
+        raise ConfigError(f"controller drives {controller.n} joints, the plant has {n}")
+    if not (isinstance(substeps, int | np.integer) and substeps >= 1):
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps}")
+    if not max_speed > 0:
+        raise ConfigError(f"max_speed must be > 0 rad/s, got {max_speed}")
+    t = time_grid(duration, h)
+    steps = t.size - 1
+    mode = ("raise" if batch == 1 else "mark") if on_divergence == "auto" else on_divergence
+
+    q_ref, v_ref, a_ref = (np.ascontiguousarray(x, dtype=float) for x in reference.sample(t))
+    if q_ref.shape != (t.size, n):
+        raise ConfigError(f"the reference has {q_ref.shape[1]} joints, the plant has {n}")
+    moving = np.any(v_ref != 0, axis=1)  # (T,) whether C(q, v) θ̇r is needed
+    tau_d = (disturbance.sample(t, n) if disturbance is not None and disturbance.active
+             else np.zeros((t.size, n)))
+
+    # state as one (2, B, n) array: x[0] = q, x[1] = v (each C-contiguous for Pinocchio)
+    x = np.empty((2, batch, n))
+    x[0] = np.broadcast_to(np.asarray(q0, dtype=float), (batch, n))
+    x[1] = 0.0 if v0 is None else np.broadcast_to(np.asarray(v0, dtype=float), (batch, n))
+    if not np.all(np.isfinite(x)):
+        raise ConfigError("the initial state must be finite")
+    x_start = x.copy()
+
+    q_out = np.empty((batch, t.size, n))
+    v_out = np.empty((batch, t.size, n))
+    u_out = np.empty((batch, t.size, n))
+    s_out = np.empty((batch, t.size, n)) if controller.has_surface else None
+    diverged = np.zeros(batch, dtype=bool)
+    diverged_k = np.full(batch, t.size, dtype=int)
+
+    fr = friction if friction is not None and friction.active else None
+    fv = None if fr is None else np.asarray(fr.viscous, dtype=float)
+    fs = None if fr is None else np.asarray(fr.coulomb, dtype=float)
+    dt = h / substeps
+    stage_c = (0.5 * dt, 0.5 * dt, dt)
+    acc_w = (dt / 6, dt / 3, dt / 3, dt / 6)
+    k = np.empty((2, batch, n))   # stage derivative [v, a]
+    xs = np.empty((2, batch, n))  # stage state
+    acc = np.empty((2, batch, n))  # RK4 increment
+    tmp = np.empty((2, batch, n))
+    tau = np.empty((batch, n))
+    fbuf = np.empty((batch, n))
+    aba = plant.aba
+
+    def deriv(state: np.ndarray, u_held: np.ndarray) -> None:
+        """k = [v, M⁻¹(u − τd − F(v) − C v − G)] at ``state``."""
+        vel = state[1]
+        if fr is None:
+            np.copyto(tau, u_held)
+        else:
+            if fr.law == "sign":
+                np.sign(vel, out=fbuf)
+            else:
+                np.divide(vel, fr.eps, out=fbuf)
+                np.tanh(fbuf, out=fbuf)
+            np.multiply(fbuf, fs, out=fbuf)
+            np.subtract(u_held, fbuf, out=tau)
+            np.multiply(vel, fv, out=fbuf)
+            np.subtract(tau, fbuf, out=tau)
+        k[0] = vel
+        aba(state[0], vel, tau, out=k[1])
+
+    controller.reset(h)
+    for i in range(t.size):
+        q, v = x[0], x[1]
+        q_out[:, i] = q
+        v_out[:, i] = v
+        u, s = controller.compute(q, v, q_ref[i], v_ref[i], a_ref[i], bool(moving[i]))
+        u_out[:, i] = u
+        if s_out is not None and s is not None:
+            s_out[:, i] = s
+        if i == steps:
+            break
+        u_held = u - tau_d[i]
+        if diverged.any():
+            u_held[diverged] = 0.0
+        for _ in range(substeps):
+            deriv(x, u_held)
+            np.multiply(k, acc_w[0], out=acc)
+            for c, w in zip(stage_c, acc_w[1:], strict=True):
+                np.multiply(k, c, out=tmp)
+                np.add(x, tmp, out=xs)
+                deriv(xs, u_held)
+                np.multiply(k, w, out=tmp)
+                acc += tmp
+            x += acc
+        bad = ~np.isfinite(x).all(axis=(0, 2)) | (np.abs(x[1]) > max_speed).any(axis=1)
+        bad &= ~diverged
+        if bad.any():
+            runs = np.flatnonzero(bad)
+            if mode == "raise":
+                raise Diverged(
+                    f"{scenario or 'simulation'}: run {runs[0]} diverged at t = {t[i + 1]:.4g} s "
+                    f"(non-finite state or |v| > {max_speed:g} rad/s); try smaller gains, a "
+                    f"smaller control period h (now {h} s) or more substeps (now {substeps})",
+                    time=float(t[i + 1]),
+                    runs=runs.tolist(),
+                )
+            diverged |= bad
+            diverged_k[bad] = i + 1
+            x[:, bad] = x_start[:, bad]  # park the run; its samples are blanked below
+
+    diverged_at = np.full(batch, np.nan)
+    for b in np.flatnonzero(diverged):
+        kb = diverged_k[b]
+        diverged_at[b] = t[kb]
+        for arr in (q_out, v_out, u_out, s_out):
+            if arr is not None:
+                arr[b, kb:] = np.nan
+    e_out = q_out - q_ref[None]
+    return SimResult(
+        t=t, q=q_out, v=v_out, u=u_out, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, e=e_out,
+        s=s_out, diverged=diverged, diverged_at=diverged_at,
+        joint_names=tuple(joint_names), controller=controller.name, scenario=scenario, h=h,
+    )

@@ -1,0 +1,227 @@
+"""The controller interface, gain validation, switching functions and the registry.
+
+A controller is evaluated at the control instants on a batch of ``B`` states and returns the
+torque to hold over the next control period. All three laws of the thesis share the model
+feed-forward ``u_ff = M(θ) θ̈r + C(θ, θ̇) θ̇r + G(θ)``, computed from the *controller's*
+model (which may differ from the plant's) with one RNEA call, plus two more (RNEA
+polarisation, see :mod:`arm3dof.dynamics`) when the reference moves.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from ..dynamics import Dynamics
+from ..exceptions import InvalidGains, UnknownName
+
+__all__ = ["CONTROLLERS", "Controller", "GainArray", "get_controller", "register", "switch"]
+
+GainArray = float | list[float] | np.ndarray
+Switching = Literal["sign", "tanh", "sat"]
+SWITCHING = ("sign", "tanh", "sat")
+
+#: name -> controller class; filled by :func:`register`.
+CONTROLLERS: dict[str, type[Controller]] = {}
+
+
+def register(cls: type[Controller]) -> type[Controller]:
+    """Class decorator adding a controller to :data:`CONTROLLERS` under ``cls.name``."""
+    CONTROLLERS[cls.name] = cls
+    return cls
+
+
+def get_controller(name: str) -> type[Controller]:
+    """The controller class registered as ``name`` (``pid``, ``smc``, ``stsmc``)."""
+    try:
+        return CONTROLLERS[name.lower()]
+    except KeyError:
+        raise UnknownName("controller", name, CONTROLLERS) from None
+
+
+def switch(s: np.ndarray, kind: Switching, eps: float) -> np.ndarray:
+    """The switching function: ``sign(s)``, ``tanh(s/eps)`` or ``clip(s/eps, −1, 1)``."""
+    if kind == "tanh":
+        return np.tanh(s / eps)
+    if kind == "sign":
+        return np.sign(s)
+    return np.clip(s / eps, -1.0, 1.0)
+
+
+class Controller(ABC):
+    """A batched joint-space controller of one of the thesis's laws.
+
+    Args:
+        model: dynamics of the controller's model (used for the feed-forward).
+        gains: gain name -> scalar (all joints), ``(n,)`` (per joint) or ``(B, n)`` (one row
+            per run of the batch). Names and sign rules are in ``gain_names``/``nonnegative``.
+        law: ``"thesis"`` (the thesis's law, default) or ``"full"`` (adds the
+            equivalent-control term ``−M c∘ė`` its Lyapunov argument needs; sliding-mode
+            laws only).
+        switching: ``"sign"``, ``"tanh"`` (``tanh(s/eps)``) or ``"sat"``.
+        eps: boundary-layer width of tanh/sat [rad/s]; default ``default_eps``.
+        torque_limit: per-joint saturation ``|u| <= limit`` [N·m], scalar or ``(n,)``.
+
+    Raises:
+        InvalidGains: a gain is missing, unknown, of the wrong shape, non-finite or negative;
+            the message names the gain and the joint.
+    """
+
+    name: ClassVar[str]
+    #: gain names in vector order, with a description each (units)
+    gain_names: ClassVar[tuple[str, ...]]
+    gain_doc: ClassVar[dict[str, str]] = {}
+    #: gains that must be > 0 (all others must be >= 0)
+    strictly_positive: ClassVar[frozenset[str]] = frozenset()
+    default_eps: ClassVar[float] = 1.0
+    has_surface: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        model: Dynamics,
+        gains: Mapping[str, GainArray],
+        *,
+        law: Literal["thesis", "full"] = "thesis",
+        switching: Switching = "tanh",
+        eps: float | None = None,
+        torque_limit: GainArray | None = None,
+    ) -> None:
+        self.model = model
+        self.n = model.nv
+        unknown = sorted(set(gains) - set(self.gain_names))
+        missing = [g for g in self.gain_names if g not in gains]
+        if unknown or missing:
+            raise InvalidGains(
+                f"{self.name}: gains {self.gain_names} are required"
+                + (f"; unknown: {unknown}" if unknown else "")
+                + (f"; missing: {missing}" if missing else "")
+            )
+        arrays = {g: self._check_gain(g, gains[g]) for g in self.gain_names}
+        self.batch = max(a.shape[0] for a in arrays.values())
+        for g, a in arrays.items():
+            if a.shape[0] not in (1, self.batch):
+                raise InvalidGains(
+                    f"{self.name}: gain {g!r} has {a.shape[0]} rows, others have {self.batch}"
+                )
+        self.gains = {g: np.ascontiguousarray(np.broadcast_to(a, (self.batch, self.n)))
+                      for g, a in arrays.items()}
+        if law not in ("thesis", "full"):
+            raise InvalidGains(f"law must be 'thesis' or 'full', got {law!r}")
+        if law == "full" and not self.has_surface:
+            raise InvalidGains(f"{self.name}: the 'full' law applies to sliding-mode controllers")
+        if switching not in SWITCHING:
+            raise InvalidGains(f"switching must be one of {SWITCHING}, got {switching!r}")
+        self.law, self.switching = law, switching
+        self.eps = float(self.default_eps if eps is None else eps)
+        if not self.eps > 0:
+            raise InvalidGains(f"eps must be > 0, got {self.eps}")
+        self.torque_limit: np.ndarray | None = None
+        if torque_limit is not None:
+            lim = np.broadcast_to(np.asarray(torque_limit, dtype=float), (self.n,)).copy()
+            if not np.all(lim > 0):
+                raise InvalidGains(f"torque limits must be > 0 N·m, got {lim.tolist()}")
+            self.torque_limit = lim
+        self.h = 0.01
+        self._zeros = np.zeros((self.batch, self.n))
+
+    # -- gains ---------------------------------------------------------------------------
+    def _check_gain(self, g: str, value: GainArray) -> np.ndarray:
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidGains(f"{self.name}: gain {g!r} is not numeric: {value!r}") from None
+        if a.ndim == 0:
+            a = np.full((1, self.n), float(a))
+        elif a.ndim == 1:
+            if a.size != self.n:
+                raise InvalidGains(
+                    f"{self.name}: gain {g!r} has {a.size} values; give 1 (all joints) "
+                    f"or {self.n} (one per joint)"
+                )
+            a = a[None, :]
+        elif a.ndim != 2 or a.shape[1] != self.n:
+            raise InvalidGains(f"{self.name}: gain {g!r} must be (B, {self.n}), got {a.shape}")
+        for row in a:
+            for j, x in enumerate(row):
+                if not np.isfinite(x):
+                    raise InvalidGains(f"{self.name}: gain {g!r} of joint {j + 1} is {x}")
+                if g in self.strictly_positive and not x > 0:
+                    raise InvalidGains(
+                        f"{self.name}: gain {g!r} of joint {j + 1} must be > 0, got {x}"
+                    )
+                if x < 0:
+                    raise InvalidGains(
+                        f"{self.name}: gain {g!r} of joint {j + 1} must be >= 0, got {x}"
+                    )
+        return a
+
+    @classmethod
+    def vector_layout(cls, n: int) -> list[tuple[str, int]]:
+        """How a flat gain vector (PSO's particle) maps to gains: ``[(name, size), ...]``.
+
+        Each gain takes ``n`` entries (one per joint) unless the class shares it.
+        """
+        return [(g, n) for g in cls.gain_names]
+
+    @classmethod
+    def vector_size(cls, n: int) -> int:
+        return sum(size for _, size in cls.vector_layout(n))
+
+    @classmethod
+    def gains_from_vector(cls, x: np.ndarray, n: int) -> dict[str, np.ndarray]:
+        """Split flat vectors ``(B, p)`` or ``(p,)`` into gains of shape ``(B, size)``."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        p = cls.vector_size(n)
+        if x.shape[1] != p:
+            names = ", ".join(f"{g}[{s}]" for g, s in cls.vector_layout(n))
+            raise InvalidGains(
+                f"{cls.name}: a gain vector for {n} joints has {p} entries ({names}), "
+                f"got {x.shape[1]}"
+            )
+        out, i = {}, 0
+        for g, size in cls.vector_layout(n):
+            out[g] = x[:, i : i + size]
+            i += size
+        return out
+
+    def gains_as_vector(self) -> np.ndarray:
+        """The gains as flat vectors, shape (B, p) (inverse of :meth:`gains_from_vector`)."""
+        parts = [self.gains[g][:, :size] for g, size in self.vector_layout(self.n)]
+        return np.concatenate(parts, axis=1)
+
+    # -- evaluation ----------------------------------------------------------------------
+    def reset(self, h: float) -> None:
+        """Clear the internal state (integrals) before a run with control period ``h`` [s]."""
+        self.h = float(h)
+
+    def feedforward(
+        self, q: np.ndarray, v: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
+        moving: bool,
+    ) -> np.ndarray:
+        """``M(q) a + C(q, v) θ̇r + G(q)`` [N·m], (B, n), with ``a = θ̈r`` (thesis law)."""
+        acc = np.broadcast_to(a_ref, q.shape)
+        if self.law == "full":
+            acc = acc - self.gains["c"] * (v - v_ref)
+        u = self.model.rnea(q, self._zeros, acc)
+        if moving:
+            u += self.model.coriolis_times(q, v, np.broadcast_to(v_ref, q.shape))
+        return u
+
+    def saturate(self, u: np.ndarray) -> np.ndarray:
+        """Apply the torque limits (in place) if any."""
+        if self.torque_limit is not None:
+            np.clip(u, -self.torque_limit, self.torque_limit, out=u)
+        return u
+
+    @abstractmethod
+    def compute(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
+        a_ref: np.ndarray, moving: bool,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Torque ``u`` [N·m] (B, n) at state ``q, v`` and the sliding variable (or None).
+
+        Called once per control period, in time order, after :meth:`reset`.
+        """

@@ -1,0 +1,28 @@
+"""Open loop: zero torque (Fig. 5.2). Not a control law; used by the ``openloop`` scenario."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..dynamics import Dynamics
+from .base import Controller
+
+__all__ = ["OpenLoop"]
+
+
+class OpenLoop(Controller):
+    """``u = 0`` for every run of a batch of ``batch``."""
+
+    name = "openloop"
+    gain_names = ()
+    has_surface = False
+
+    def __init__(self, model: Dynamics, batch: int = 1) -> None:
+        self.model, self.n, self.batch = model, model.nv, batch
+        self.law, self.switching, self.eps, self.torque_limit = "thesis", "sign", 1.0, None
+        self.gains = {}
+        self.h = 0.01
+        self._zeros = np.zeros((batch, self.n))
+
+    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
+        return np.zeros((self.batch, self.n)), None

@@ -1,0 +1,181 @@
+"""Step-response metrics (MATLAB ``stepinfo`` conventions), the PSO cost J (4.25), effort.
+
+Step metrics of a joint response ``y(t)`` from ``y0 = y(0)`` to the target ``yf`` (the
+reference's final value), with step size ``Δ = yf − y0``:
+
+* rise time: from the first crossing of ``y0 + 0.1 Δ`` to the first crossing of
+  ``y0 + 0.9 Δ`` [s];
+* settling time: the time after which ``|y − yf| <= 2 % |Δ|`` for good [s] (NaN if the run
+  ends outside the band);
+* overshoot: ``100 (max y − yf) / Δ`` for a positive step (mirrored for a negative one),
+  at least 0 [%];
+* undershoot: ``100 (y0 − min y) / Δ`` for a positive step, at least 0 [%].
+
+Crossing times are interpolated linearly between samples. The cost of (4.25) is
+``J = ∫ (Σj |ej| + w Σj |uj − uj(T)|) dt`` by the trapezoid rule over the samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .simulate import SimResult
+
+__all__ = [
+    "RunMetrics",
+    "StepInfo",
+    "chattering",
+    "cost_j",
+    "iae",
+    "peak_torque",
+    "run_metrics",
+    "step_info",
+]
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """Step-response figures of one joint [s, s, %, %, rad, s]."""
+
+    rise_time: float
+    settling_time: float
+    overshoot: float
+    undershoot: float
+    peak: float
+    peak_time: float
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Metrics of one run: per-joint step figures and effort, and the run's cost J."""
+
+    joint_names: tuple[str, ...]
+    step: tuple[StepInfo, ...]
+    iae: tuple[float, ...]  # ∫|e| dt per joint [rad·s]
+    peak_torque: tuple[float, ...]  # max |u| per joint [N·m]
+    chattering: tuple[float, ...]  # total variation of u per second, per joint [N·m/s]
+    cost: float  # J of (4.25)
+    w: float  # its torque weight
+    diverged: bool
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["step"] = [asdict(s) for s in self.step]
+        return d
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float, rising: bool) -> float:
+    """First time ``y`` reaches ``level`` (from below if rising), interpolated; NaN if never."""
+    hit = y >= level if rising else y <= level
+    idx = np.flatnonzero(hit)
+    if idx.size == 0:
+        return float("nan")
+    i = int(idx[0])
+    if i == 0:
+        return float(t[0])
+    y0, y1 = y[i - 1], y[i]
+    frac = 0.0 if y1 == y0 else (level - y0) / (y1 - y0)
+    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+
+
+def step_info(
+    t: np.ndarray, y: np.ndarray, target: float, y0: float | None = None,
+    settle_band: float = 0.02, rise_limits: tuple[float, float] = (0.1, 0.9),
+) -> StepInfo:
+    """Step-response figures of one response ``y`` [rad] sampled at ``t`` [s].
+
+    Args:
+        t: sample times [s], shape (T,).
+        y: the response, shape (T,).
+        target: the final value of the step ``yf``.
+        y0: the initial value (default ``y[0]``).
+        settle_band: settling band as a fraction of the step size.
+        rise_limits: rise-time limits as fractions of the step.
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    y0 = float(y[0]) if y0 is None else float(y0)
+    delta = float(target) - y0
+    nan = float("nan")
+    if not np.all(np.isfinite(y)):
+        return StepInfo(nan, nan, nan, nan, nan, nan)
+    if delta == 0.0:
+        return StepInfo(0.0, 0.0, 0.0, 0.0, float(y.max()), float(t[int(np.argmax(y))]))
+    sgn = 1.0 if delta > 0 else -1.0
+    z = sgn * (y - y0)  # the response as a positive step of size |delta|
+    size = abs(delta)
+    t_lo = _crossing(t, z, rise_limits[0] * size, True)
+    t_hi = _crossing(t, z, rise_limits[1] * size, True)
+    rise = t_hi - t_lo
+    err = np.abs(y - target)
+    band = settle_band * size
+    outside = np.flatnonzero(err > band)
+    if outside.size == 0:
+        settle = float(t[0])
+    elif outside[-1] == t.size - 1:
+        settle = nan
+    else:
+        i = int(outside[-1])
+        e0, e1 = err[i], err[i + 1]
+        frac = (e0 - band) / (e0 - e1) if e0 != e1 else 0.0
+        settle = float(t[i] + frac * (t[i + 1] - t[i]))
+    ipk = int(np.argmax(z))
+    overshoot = max(0.0, 100.0 * (z[ipk] - size) / size)
+    undershoot = max(0.0, 100.0 * (-z.min()) / size)
+    return StepInfo(float(rise), settle, float(overshoot), float(undershoot),
+                    float(y[ipk]), float(t[ipk]))
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Trapezoid integral along the last-but-one axis (time) of ``y`` (B, T, ...)."""
+    dt = np.diff(t)
+    return np.einsum("t,bt...->b...", dt, 0.5 * (y[:, 1:] + y[:, :-1]))
+
+
+def cost_j(res: SimResult, w: float = 0.05) -> np.ndarray:
+    """The PSO cost J of (4.25) for every run of the batch, shape (B,); inf if diverged.
+
+    ``J = ∫ (Σj |ej| + w Σj |uj − uj(T)|) dt`` (trapezoid over the samples). ``uj(T)`` is
+    the torque at the final sample.
+    """
+    integrand = np.abs(res.e).sum(axis=2) + w * np.abs(res.u - res.u[:, -1:, :]).sum(axis=2)
+    j = _trapz(integrand, res.t)
+    return np.where(np.isfinite(j) & ~res.diverged, j, np.inf)
+
+
+def iae(res: SimResult) -> np.ndarray:
+    """Integral of absolute error per run and joint [rad·s], shape (B, n)."""
+    return _trapz(np.abs(res.e), res.t)
+
+
+def peak_torque(res: SimResult) -> np.ndarray:
+    """Largest |u| per run and joint [N·m], shape (B, n)."""
+    return np.nanmax(np.abs(res.u), axis=1)
+
+
+def chattering(res: SimResult) -> np.ndarray:
+    """Total variation of the torque per second, ``Σ|u[k+1] − u[k]| / T`` [N·m/s], (B, n).
+
+    A smooth response has a small value; sign-switching SMC chatters with a large one.
+    """
+    duration = float(res.t[-1] - res.t[0])
+    return np.nansum(np.abs(np.diff(res.u, axis=1)), axis=1) / duration
+
+
+def run_metrics(res: SimResult, w: float = 0.05, b: int = 0) -> RunMetrics:
+    """All metrics of run ``b`` of ``res``, with step targets from the final reference."""
+    target = res.q_ref[-1]
+    steps = tuple(
+        step_info(res.t, res.q[b, :, j], float(target[j])) for j in range(res.q.shape[2])
+    )
+    return RunMetrics(
+        joint_names=res.joint_names,
+        step=steps,
+        iae=tuple(float(x) for x in iae(res)[b]),
+        peak_torque=tuple(float(x) for x in peak_torque(res)[b]),
+        chattering=tuple(float(x) for x in chattering(res)[b]),
+        cost=float(cost_j(res, w)[b]),
+        w=w,
+        diverged=bool(res.diverged[b]),
+    )

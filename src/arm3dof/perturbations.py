@@ -1,0 +1,144 @@
+"""What acts on the plant but not on the controller's model: friction and disturbances.
+
+Friction (3.58) is ``F(θ̇) = Fv θ̇ + Fs sgn(θ̇)`` per joint, evaluated inside every RK4 stage.
+``law="smooth"`` replaces ``sgn(θ̇)`` by ``tanh(θ̇/ε)``, which keeps RK4 smooth near rest.
+
+Disturbances ``τd(t)`` are sampled on the control grid and held over each control period
+(like the torque): a rectangular or half-sine pulse (the payload) plus seeded white noise.
+Defaults (SPEC §2; the thesis does not give the pulse per joint or the noise law): a
+10 N·m rectangular pulse on every joint from 2.0 s to 2.5 s, and noise drawn uniformly from
+[−0.1, 0.1] N·m, independently per joint and per control period, from ``numpy``'s PCG64
+generator with the given seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from .exceptions import ConfigError
+
+__all__ = ["Disturbance", "Friction", "Noise", "Pulse"]
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Coulomb + viscous joint friction, on the plant only.
+
+    Attributes:
+        viscous: ``Fv`` [N·m·s/rad], scalar or per joint.
+        coulomb: ``Fs`` [N·m], scalar or per joint.
+        law: ``"sign"`` (the thesis) or ``"smooth"`` (``tanh(θ̇/eps)``).
+        eps: velocity scale of the smooth law [rad/s].
+    """
+
+    viscous: float | tuple[float, ...] = 0.003
+    coulomb: float | tuple[float, ...] = 0.04
+    law: Literal["sign", "smooth"] = "sign"
+    eps: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.law not in ("sign", "smooth"):
+            raise ConfigError(f"friction law must be 'sign' or 'smooth', got {self.law!r}")
+        if self.eps <= 0:
+            raise ConfigError(f"friction eps must be > 0 rad/s, got {self.eps}")
+        if np.any(np.asarray(self.viscous) < 0) or np.any(np.asarray(self.coulomb) < 0):
+            raise ConfigError("friction coefficients must be >= 0")
+
+    @property
+    def active(self) -> bool:
+        return bool(np.any(np.asarray(self.viscous) != 0) or np.any(np.asarray(self.coulomb) != 0))
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """Friction torque [N·m] at joint speeds ``v`` [rad/s], same shape as ``v``."""
+        sgn = np.sign(v) if self.law == "sign" else np.tanh(v / self.eps)
+        return np.asarray(self.viscous) * v + np.asarray(self.coulomb) * sgn
+
+    def scaled(self, factor: float) -> Friction:
+        """The same law with both coefficients multiplied by ``factor``."""
+
+        def scale(x: float | tuple[float, ...]) -> float | tuple[float, ...]:
+            return float(x) * factor if np.ndim(x) == 0 else tuple(float(c) * factor for c in x)  # type: ignore[union-attr]
+
+        return replace(self, viscous=scale(self.viscous), coulomb=scale(self.coulomb))
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """A torque pulse [N·m] on ``joints`` (0-based; empty = all) from ``start`` to ``end`` [s]."""
+
+    amplitude: float = 10.0
+    start: float = 2.0
+    end: float = 2.5
+    joints: tuple[int, ...] = ()
+    shape: Literal["rect", "half-sine"] = "rect"
+
+    def sample(self, t: np.ndarray, n: int) -> np.ndarray:
+        if self.end <= self.start:
+            raise ConfigError(f"pulse end ({self.end} s) must be after its start ({self.start} s)")
+        if self.shape not in ("rect", "half-sine"):
+            raise ConfigError(f"pulse shape must be 'rect' or 'half-sine', got {self.shape!r}")
+        inside = (t >= self.start) & (t < self.end)
+        if self.shape == "rect":
+            level = inside.astype(float)
+        else:
+            level = np.where(inside, np.sin(np.pi * (t - self.start) / (self.end - self.start)), 0)
+        out = np.zeros((t.size, n))
+        out[:, _joints(self.joints, n)] = self.amplitude * level[:, None]
+        return out
+
+
+@dataclass(frozen=True)
+class Noise:
+    """White noise [N·m], uniform in [−amplitude, amplitude] or Gaussian with std = amplitude."""
+
+    amplitude: float = 0.1
+    seed: int = 0
+    joints: tuple[int, ...] = ()
+    kind: Literal["uniform", "gaussian"] = "uniform"
+
+    def sample(self, t: np.ndarray, n: int) -> np.ndarray:
+        rng = np.random.Generator(np.random.PCG64(self.seed))
+        if self.kind == "uniform":
+            draw = rng.uniform(-self.amplitude, self.amplitude, (t.size, n))
+        elif self.kind == "gaussian":
+            draw = rng.normal(0.0, self.amplitude, (t.size, n))
+        else:
+            raise ConfigError(f"noise kind must be 'uniform' or 'gaussian', got {self.kind!r}")
+        out = np.zeros((t.size, n))
+        cols = _joints(self.joints, n)
+        out[:, cols] = draw[:, cols]
+        return out
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """The sum of pulses and noise acting on the plant, ``τd`` in (3.60) [N·m]."""
+
+    pulses: tuple[Pulse, ...] = ()
+    noise: Noise | None = None
+
+    @property
+    def active(self) -> bool:
+        return bool(self.pulses) or self.noise is not None
+
+    def sample(self, t: np.ndarray, n: int) -> np.ndarray:
+        """``τd`` at the control instants ``t`` [s], shape (T, n), held over each period."""
+        t = np.asarray(t, dtype=float)
+        out = np.zeros((t.size, n))
+        for p in self.pulses:
+            out += p.sample(t, n)
+        if self.noise is not None:
+            out += self.noise.sample(t, n)
+        return out
+
+
+def _joints(joints: tuple[int, ...], n: int) -> list[int]:
+    if not joints:
+        return list(range(n))
+    bad = [j for j in joints if not 0 <= j < n]
+    if bad:
+        raise ConfigError(f"disturbance joints {bad} out of range: allowed 0..{n - 1}")
+    return list(joints)

@@ -1,0 +1,296 @@
+"""Named scenarios and gain presets, as TOML files shipped with the package.
+
+A scenario is a TOML file (see ``step.toml`` beside this module for the annotated format):
+times, the initial state, the reference, friction, disturbances. Unknown keys are errors,
+so a typo never silently falls back to a default. Users can load their own file by path.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigError, UnknownName
+from ..perturbations import Disturbance, Friction, Noise, Pulse
+from ..references import Ramp, Reference, Setpoints, Sine, Step
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "Scenario",
+    "available_scenarios",
+    "load_gains",
+    "load_scenario",
+    "read_toml",
+]
+
+_TOP = {"description", "duration", "h", "substeps", "open_loop", "initial", "reference",
+        "friction", "disturbance"}
+_REFERENCE = {
+    "step": {"kind", "target"},
+    "setpoints": {"kind", "times", "targets"},
+    "ramp": {"kind", "slope", "start", "t0"},
+    "sine": {"kind", "amplitude", "frequency", "phase", "centre"},
+}
+_SECTIONS = {
+    "initial": {"q", "v"},
+    "friction": {"viscous", "coulomb", "law", "eps"},
+    "disturbance": {"pulse", "noise"},
+    "pulse": {"amplitude", "start", "end", "joints", "shape"},
+    "noise": {"amplitude", "kind", "joints", "seed"},
+}
+
+
+def _keys(table: Any, allowed: set[str], where: str) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    return table
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file with a clear error for a missing or malformed one."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: malformed TOML ({exc})") from None
+    except (IsADirectoryError, PermissionError) as exc:
+        raise ConfigError(f"cannot read {path}: {exc}") from None
+
+
+def _floats(x: Any, where: str, n: int | None = None) -> tuple[float, ...]:
+    try:
+        arr = np.atleast_1d(np.asarray(x, dtype=float))
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where} must be a list of numbers, got {x!r}") from None
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{where} must be a list of finite numbers, got {x!r}")
+    if n is not None and arr.size not in (1, n):
+        raise ConfigError(f"{where} has {arr.size} values; expected 1 or {n} (one per joint)")
+    if n is not None and arr.size == 1:
+        arr = np.full(n, arr[0])
+    return tuple(float(v) for v in arr)
+
+
+def _number(x: Any, where: str, positive: bool = True) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float) or not np.isfinite(x):
+        raise ConfigError(f"{where} must be a finite number, got {x!r}")
+    if positive and not x > 0:
+        raise ConfigError(f"{where} must be > 0, got {x}")
+    return float(x)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        name: scenario name (file stem).
+        description: one line for people.
+        duration: simulated time [s]; h: control period [s]; substeps: RK4 steps per period.
+        q0, v0: initial state [rad], [rad/s].
+        reference: the reference trajectory.
+        friction: plant friction or None.
+        disturbance: plant disturbance or None.
+        open_loop: True if the scenario applies zero torque (no controller).
+        data: the TOML table it came from (for the run manifest).
+        seed: seed of the disturbance noise.
+    """
+
+    name: str
+    description: str
+    duration: float
+    h: float
+    substeps: int
+    q0: tuple[float, ...]
+    v0: tuple[float, ...]
+    reference: Reference
+    friction: Friction | None
+    disturbance: Disturbance | None
+    open_loop: bool
+    data: dict[str, Any]
+    seed: int = 0
+
+    @property
+    def n(self) -> int:
+        return len(self.q0)
+
+    def with_options(
+        self, *, h: float | None = None, substeps: int | None = None, seed: int | None = None,
+        duration: float | None = None,
+    ) -> Scenario:
+        """A copy with command-line overrides applied (None keeps the scenario's value)."""
+        out = self
+        if h is not None:
+            out = replace(out, h=_number(h, "h"))
+        if duration is not None:
+            out = replace(out, duration=_number(duration, "duration"))
+        if substeps is not None:
+            if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+                raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
+            out = replace(out, substeps=substeps)
+        if seed is not None:
+            noise = out.disturbance.noise if out.disturbance is not None else None
+            dist = out.disturbance
+            if dist is not None and noise is not None and "seed" not in out.data.get(
+                "disturbance", {}
+            ).get("noise", {}):
+                dist = replace(dist, noise=replace(noise, seed=int(seed)))
+            out = replace(out, seed=int(seed), disturbance=dist)
+        return out
+
+
+def _reference(table: Any, q0: tuple[float, ...]) -> Reference:
+    n = len(q0)
+    if not isinstance(table, dict) or "kind" not in table:
+        raise ConfigError(f"[reference] needs a kind: one of {sorted(_REFERENCE)}")
+    kind = table["kind"]
+    if kind not in _REFERENCE:
+        raise UnknownName("reference kind", str(kind), _REFERENCE)
+    _keys(table, _REFERENCE[kind], f"[reference] of kind {kind!r}")
+    if kind == "step":
+        return Step(_floats(table.get("target"), "reference.target", n))
+    if kind == "setpoints":
+        times = _floats(table.get("times"), "reference.times")
+        targets = table.get("targets")
+        if not isinstance(targets, list) or len(targets) != len(times):
+            raise ConfigError("reference.targets must be a list with one target per time")
+        return Setpoints(times, tuple(_floats(tg, "reference.targets[i]", n) for tg in targets))
+    if kind == "ramp":
+        start = _floats(table.get("start", q0), "reference.start", n)
+        t0 = _number(table.get("t0", 0.0), "reference.t0", positive=False)
+        return Ramp(start, _floats(table.get("slope"), "reference.slope", n), t0)
+    centre = _floats(table.get("centre", q0), "reference.centre", n)
+    phase = _floats(table.get("phase", 0.0), "reference.phase", n)
+    return Sine(centre, _floats(table.get("amplitude"), "reference.amplitude", n),
+                _floats(table.get("frequency"), "reference.frequency", n), phase)
+
+
+def _disturbance(table: Any, seed: int) -> Disturbance:
+    _keys(table, _SECTIONS["disturbance"], "[disturbance]")
+    pulses = table.get("pulse", [])
+    if isinstance(pulses, dict):
+        pulses = [pulses]
+    out = []
+    for i, p in enumerate(pulses):
+        _keys(p, _SECTIONS["pulse"], f"[[disturbance.pulse]] #{i + 1}")
+        out.append(Pulse(
+            amplitude=_number(p.get("amplitude", 10.0), "pulse.amplitude", positive=False),
+            start=_number(p.get("start", 2.0), "pulse.start", positive=False),
+            end=_number(p.get("end", 2.5), "pulse.end", positive=False),
+            joints=tuple(int(j) for j in p.get("joints", [])),
+            shape=p.get("shape", "rect"),
+        ))
+    noise = None
+    if "noise" in table:
+        nz = _keys(table["noise"], _SECTIONS["noise"], "[disturbance.noise]")
+        noise = Noise(
+            amplitude=_number(nz.get("amplitude", 0.1), "noise.amplitude", positive=False),
+            seed=int(nz.get("seed", seed)),
+            joints=tuple(int(j) for j in nz.get("joints", [])),
+            kind=nz.get("kind", "uniform"),
+        )
+    return Disturbance(tuple(out), noise)
+
+
+def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenario:
+    """Validate a scenario table (as read from TOML)."""
+    _keys(data, _TOP, f"scenario {name!r}")
+    initial = _keys(data.get("initial", {}), _SECTIONS["initial"], "[initial]")
+    if "q" not in initial:
+        raise ConfigError(f"scenario {name!r}: [initial] needs q (the initial positions [rad])")
+    q0 = _floats(initial["q"], "initial.q")
+    v0 = _floats(initial.get("v", 0.0), "initial.v", len(q0))
+    substeps = data.get("substeps", 1)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
+    friction = None
+    if "friction" in data:
+        fr = _keys(data["friction"], _SECTIONS["friction"], "[friction]")
+        friction = Friction(
+            viscous=_floats(fr.get("viscous", 0.0), "friction.viscous", len(q0)),
+            coulomb=_floats(fr.get("coulomb", 0.0), "friction.coulomb", len(q0)),
+            law=fr.get("law", "sign"),
+            eps=_number(fr.get("eps", 1e-3), "friction.eps"),
+        )
+    disturbance = _disturbance(data["disturbance"], seed) if "disturbance" in data else None
+    open_loop = data.get("open_loop", False)
+    if not isinstance(open_loop, bool):
+        raise ConfigError(f"open_loop must be true or false, got {open_loop!r}")
+    return Scenario(
+        name=name,
+        description=str(data.get("description", "")),
+        duration=_number(data.get("duration", 10.0), "duration"),
+        h=_number(data.get("h", 0.01), "h"),
+        substeps=substeps,
+        q0=q0,
+        v0=v0,
+        reference=_reference(data.get("reference"), q0),
+        friction=friction,
+        disturbance=disturbance,
+        open_loop=open_loop,
+        data=data,
+        seed=seed,
+    )
+
+
+def _builtin_dir() -> Path:
+    return Path(str(resources.files(__name__)))
+
+
+def available_scenarios() -> list[str]:
+    """Names of the scenarios shipped with arm3dof."""
+    return sorted(p.stem for p in _builtin_dir().glob("*.toml") if p.stem != "gains")
+
+
+def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
+    """Load a shipped scenario by name (``step``, ``setpoint``, ...) or a TOML file by path.
+
+    Raises:
+        UnknownName: not a shipped scenario and not an existing ``.toml`` file.
+        ConfigError: the TOML is malformed, has unknown keys or invalid values.
+    """
+    p = Path(name_or_path)
+    if str(name_or_path) in available_scenarios():
+        path = _builtin_dir() / f"{name_or_path}.toml"
+    elif p.suffix == ".toml" or p.exists():
+        path = p
+    else:
+        raise UnknownName("scenario", str(name_or_path), available_scenarios())
+    return scenario_from_dict(read_toml(path), path.stem, seed)
+
+
+def load_gains(spec: str | Path | None, controller: str) -> dict[str, Any]:
+    """Gains for ``controller`` from a preset name (``thesis``) or a TOML file.
+
+    A gains file has a table per controller (``[stsmc]``, ``[smc]``, ``[pid]``) with the
+    gain names as keys, as written by ``arm3dof tune``.
+    """
+    if spec is None or str(spec) == "thesis":
+        path = _builtin_dir() / "gains.toml"
+    else:
+        path = Path(spec)
+        if not path.exists():
+            raise ConfigError(f"gains: {spec!r} is neither a preset (thesis) nor an existing file")
+    data = read_toml(path)
+    if controller not in data:
+        raise ConfigError(
+            f"{path}: no [{controller}] table; it has {sorted(k for k in data if isinstance(data[k], dict))}"
+        )
+    table = data[controller]
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [{controller}] must be a table of gains")
+    return dict(table)

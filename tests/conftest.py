@@ -1,0 +1,53 @@
+"""Shared fixtures: the bundled thesis arms with their closed-form parameters, seeded states."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pytest
+
+from arm3dof.analytic import ArmParams
+from arm3dof.robot import Robot, load_robot
+
+#: The bundled thesis arms and the parameters of their closed-form model.
+THESIS_PARAMS: dict[str, ArmParams] = {
+    "arm3dof": ArmParams.point_mass(),
+    "arm3dof-rods": ArmParams.rods(),
+}
+
+
+class ThesisArm(NamedTuple):
+    """A bundled thesis arm and the analytic parameters that describe it."""
+
+    robot: Robot
+    params: ArmParams
+
+
+class States(NamedTuple):
+    """Seeded random states of a 3-joint arm: q [rad], v, w [rad/s], tau [N·m], each (B, 3)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    tau: np.ndarray
+
+
+@pytest.fixture(scope="session", params=sorted(THESIS_PARAMS))
+def thesis_arm(request: pytest.FixtureRequest) -> ThesisArm:
+    """Each bundled thesis arm (point masses, rods) with its :class:`ArmParams`."""
+    return ThesisArm(load_robot(request.param), THESIS_PARAMS[request.param])
+
+
+@pytest.fixture(scope="session")
+def states() -> States:
+    """1000 seeded states: q in [-7, 7] rad (the scenarios reach 7 rad), v, w in [-5, 5] rad/s,
+    tau in [-20, 20] N·m."""
+    rng = np.random.default_rng(20240611)
+    n = 1000
+    return States(
+        q=rng.uniform(-7.0, 7.0, (n, 3)),
+        v=rng.uniform(-5.0, 5.0, (n, 3)),
+        w=rng.uniform(-5.0, 5.0, (n, 3)),
+        tau=rng.uniform(-20.0, 20.0, (n, 3)),
+    )
