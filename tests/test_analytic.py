@@ -60,12 +60,15 @@ def test_coriolis_is_the_appendix_matrix(states):
         - (m2 + m3) * l2**2 * c2 * s2 * d2
         - m3 * l2 * l3 * (s2 * c23 * d2 + c2 * s23 * (d2 + d3))
     )
-    want[:, 0, 1] = -(
-        m3 * l3**2 * s23 * c23
-        + m3 * l2 * l3 * s2 * c23
-        + (m2 + m3) * l2**2 * s2 * c2
-        + m3 * l2 * l3 * c2 * s23
-    ) * d1
+    want[:, 0, 1] = (
+        -(
+            m3 * l3**2 * s23 * c23
+            + m3 * l2 * l3 * s2 * c23
+            + (m2 + m3) * l2**2 * s2 * c2
+            + m3 * l2 * l3 * c2 * s23
+        )
+        * d1
+    )
     want[:, 0, 2] = -(m3 * l3**2 * s23 * c23 + m3 * l2 * l3 * c2 * s23) * d1
     want[:, 1, 0] = -want[:, 0, 1]
     want[:, 1, 1] = -m3 * l2 * l3 * s3 * d3

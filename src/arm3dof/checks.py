@@ -126,7 +126,7 @@ class CheckReport:
 
     Attributes:
         robot: name of the robot checked.
-        n_states: number of random states.
+        n_states: number of states checked (the random ones plus any ``extra_q``).
         seed: seed of the random states.
         analytic_model: ``"point_mass"``, ``"rods"`` or ``None`` (no closed form).
         items: the checks, in the order they were run.

@@ -77,6 +77,20 @@ class Dynamics:
         pin.abaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, tau.T, out.T)
         return out
 
+    def aba_kernel(self, batch: int):
+        """Unchecked forward dynamics for the simulator's hot loop.
+
+        Returns ``f(q_t, v_t, tau_t, out_t)`` taking the *transposed* ``(n, B)`` views of
+        C-ordered ``(B, n)`` arrays and writing ``a`` into ``out_t``; no validation, no
+        allocation.
+        """
+        threads, pool, fn = self._threads(batch), self.pool, pin.abaInParallel
+
+        def kernel(q_t: np.ndarray, v_t: np.ndarray, tau_t: np.ndarray, out_t: np.ndarray) -> None:
+            fn(threads, pool, q_t, v_t, tau_t, out_t)
+
+        return kernel
+
     def rnea(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray | None = None
     ) -> np.ndarray:

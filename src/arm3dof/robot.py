@@ -139,8 +139,8 @@ class Robot:
         return np.array(pin.neutral(self.model))
 
     def is_thesis_arm(self) -> bool:
-        """True for the bundled thesis arms, which have closed-form dynamics."""
-        return self.name in BUNDLED_ROBOTS
+        """True for the bundled thesis-arm files (unreduced), which have closed-form dynamics."""
+        return self.urdf_path in _bundled_by_path() and not self.locked_joints
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, joints={self.joint_names})"
@@ -155,6 +155,12 @@ def bundled_urdf_dir() -> Path:
     if checkout.is_dir():
         return checkout
     raise FileNotFoundError("the bundled URDF directory is missing from this installation")
+
+
+def _bundled_by_path() -> dict[Path, str]:
+    """Resolved path of each bundled URDF -> its bundled name."""
+    d = bundled_urdf_dir()
+    return {(d / f).resolve(): n for n, f in BUNDLED_ROBOTS.items()}
 
 
 def _erd_robots_dir() -> Path | None:
@@ -252,6 +258,8 @@ def load_robot(
         path = Path(urdf)  # type: ignore[arg-type]
         label = path.stem
     path = path.resolve() if path.exists() else path
+    if name is None:  # a bundled file loaded by path keeps its bundled name
+        label = _bundled_by_path().get(path, label)
     _check_xml(path)
     dirs += [path.parent, *list(path.parents)[:3]]
     pkg = [str(d) for d in dirs]

@@ -17,6 +17,7 @@ runs carry on.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -183,26 +184,29 @@ def simulate(
         raise ConfigError("the initial state must be finite")
     x_start = x.copy()
 
-    q_out = np.empty((batch, t.size, n))
-    v_out = np.empty((batch, t.size, n))
-    u_out = np.empty((batch, t.size, n))
-    s_out = np.empty((batch, t.size, n)) if controller.has_surface else None
+    rec = np.empty((t.size, 2, batch, n))  # recorded state, time-major while running
+    u_rec = np.empty((t.size, batch, n))
+    s_rec = np.empty((t.size, batch, n)) if controller.has_surface else None
     diverged = np.zeros(batch, dtype=bool)
     diverged_k = np.full(batch, t.size, dtype=int)
 
     fr = friction if friction is not None and friction.active else None
     fv = None if fr is None else np.asarray(fr.viscous, dtype=float)
     fs = None if fr is None else np.asarray(fr.coulomb, dtype=float)
+    smooth = fr is not None and fr.law == "smooth"
     dt = h / substeps
     stage_c = (0.5 * dt, 0.5 * dt, dt)
     acc_w = (dt / 6, dt / 3, dt / 3, dt / 6)
+    # Hot-loop buffers. Pinocchio gets their transposes: (n, B) Fortran views, made once.
     k = np.empty((2, batch, n))   # stage derivative [v, a]
     xs = np.empty((2, batch, n))  # stage state
     acc = np.empty((2, batch, n))  # RK4 increment
     tmp = np.empty((2, batch, n))
     tau = np.empty((batch, n))
     fbuf = np.empty((batch, n))
-    aba = plant.aba
+    aba = plant.aba_kernel(batch)
+    views = {id(st): (st[0].T, st[1].T) for st in (x, xs)}
+    tau_t, acc_t = tau.T, k[1].T
 
     def deriv(state: np.ndarray, u_held: np.ndarray) -> None:
         """k = [v, M⁻¹(u − τd − F(v) − C v − G)] at ``state``."""
@@ -210,27 +214,26 @@ def simulate(
         if fr is None:
             np.copyto(tau, u_held)
         else:
-            if fr.law == "sign":
-                np.sign(vel, out=fbuf)
-            else:
+            if smooth:
                 np.divide(vel, fr.eps, out=fbuf)
                 np.tanh(fbuf, out=fbuf)
+            else:
+                np.sign(vel, out=fbuf)
             np.multiply(fbuf, fs, out=fbuf)
             np.subtract(u_held, fbuf, out=tau)
             np.multiply(vel, fv, out=fbuf)
             np.subtract(tau, fbuf, out=tau)
         k[0] = vel
-        aba(state[0], vel, tau, out=k[1])
+        q_t, v_t = views[id(state)]
+        aba(q_t, v_t, tau_t, acc_t)
 
     controller.reset(h)
     for i in range(t.size):
-        q, v = x[0], x[1]
-        q_out[:, i] = q
-        v_out[:, i] = v
-        u, s = controller.compute(q, v, q_ref[i], v_ref[i], a_ref[i], bool(moving[i]))
-        u_out[:, i] = u
-        if s_out is not None and s is not None:
-            s_out[:, i] = s
+        rec[i] = x
+        u, s = controller.compute(x[0], x[1], q_ref[i], v_ref[i], a_ref[i], bool(moving[i]))
+        u_rec[i] = u
+        if s_rec is not None and s is not None:
+            s_rec[i] = s
         if i == steps:
             break
         u_held = u - tau_d[i]
@@ -246,6 +249,9 @@ def simulate(
                 np.multiply(k, w, out=tmp)
                 acc += tmp
             x += acc
+        np.abs(x[1], out=fbuf)
+        if math.isfinite(x[0].sum()) and fbuf.max() <= max_speed and not diverged.any():
+            continue  # the common case: nothing diverged
         bad = ~np.isfinite(x).all(axis=(0, 2)) | (np.abs(x[1]) > max_speed).any(axis=1)
         bad &= ~diverged
         if bad.any():
@@ -260,8 +266,12 @@ def simulate(
                 )
             diverged |= bad
             diverged_k[bad] = i + 1
-            x[:, bad] = x_start[:, bad]  # park the run; its samples are blanked below
+        x[:, diverged] = x_start[:, diverged]  # park diverged runs; samples blanked below
 
+    q_out = np.ascontiguousarray(rec[:, 0].transpose(1, 0, 2))
+    v_out = np.ascontiguousarray(rec[:, 1].transpose(1, 0, 2))
+    u_out = np.ascontiguousarray(u_rec.transpose(1, 0, 2))
+    s_out = None if s_rec is None else np.ascontiguousarray(s_rec.transpose(1, 0, 2))
     diverged_at = np.full(batch, np.nan)
     for b in np.flatnonzero(diverged):
         kb = diverged_k[b]

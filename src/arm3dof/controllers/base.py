@@ -133,8 +133,10 @@ class Controller(ABC):
             a = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
             raise InvalidGains(f"{self.name}: gain {g!r} is not numeric: {value!r}") from None
-        if a.ndim == 0:
-            a = np.full((1, self.n), float(a))
+        if a.ndim == 0 or (a.ndim == 1 and a.size == 1):
+            a = np.full((1, self.n), float(a.reshape(-1)[0]))
+        elif a.ndim == 2 and a.shape[1] == 1 and self.n != 1:
+            a = np.repeat(a, self.n, axis=1)
         elif a.ndim == 1:
             if a.size != self.n:
                 raise InvalidGains(

@@ -23,8 +23,10 @@ import os
 import secrets
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -65,7 +67,7 @@ _FALLBACK_COLORS: tuple[str, ...] = (
     "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
 )
 
-_REF_STYLE: dict[str, object] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+_REF_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
 _DIVERGED_GID = "arm3dof-diverged"
 
@@ -216,7 +218,7 @@ def _draw(ax: Axes, t: np.ndarray, y: np.ndarray, n: int, color: str, label: str
           diverged: bool) -> Line2D:
     y = np.asarray(y[:n], dtype=float)
     y = np.where(np.isfinite(y), y, np.nan)
-    kw: dict[str, object] = {}
+    kw: dict[str, Any] = {}
     if diverged:
         kw["gid"] = _DIVERGED_GID
         finite = np.flatnonzero(np.isfinite(y))
@@ -264,8 +266,15 @@ def _unique_refs(runs: Mapping[str, SimResult], attr: str) -> list[tuple[str, Si
     return refs
 
 
+def _draw_refs(ax: Axes, refs: Sequence[tuple[str, SimResult]], attr: str, j: int) -> None:
+    for i, (rlabel, rres) in enumerate(refs):
+        lab = "reference" if len(refs) == 1 else f"reference ({rlabel})"
+        style = _REF_STYLE if i == 0 else {**_REF_STYLE, "linestyle": ":"}
+        ax.plot(rres.t, getattr(rres, attr)[:, j], label=lab, zorder=3, **style)
+
+
 def _legend(fig: Figure, axes: Sequence[Axes]) -> None:
-    handles: dict[str, object] = {}
+    handles: dict[str, Artist] = {}
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(lab, h)
@@ -293,10 +302,8 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
     axes = _joint_axes(fig, len(joints))
     refs = _unique_refs(rs, ref_attr) if ref_attr else []
     for k, (ax, j) in enumerate(zip(axes, joints, strict=True)):
-        for i, (rlabel, rres) in enumerate(refs):
-            lab = "reference" if len(refs) == 1 else f"reference ({rlabel})"
-            ax.plot(rres.t, getattr(rres, ref_attr)[:, j], label=lab, zorder=3,
-                    **(_REF_STYLE if i == 0 else {**_REF_STYLE, "linestyle": ":"}))
+        if ref_attr:
+            _draw_refs(ax, refs, ref_attr, j)
         for label, res in drawn.items():
             n, note = _cut(res, run_index)
             _draw(ax, res.t, getattr(res, attr)[run_index, :, j], n, colors[label],
@@ -474,10 +481,7 @@ def plot_overview(runs: Runs, *, run_index: int = 0) -> Figure:
             ax = fig.add_subplot(gs[r, j], sharex=axes[0] if axes else None)
             axes.append(ax)
             if ref_attr:
-                for i, (rlabel, rres) in enumerate(refs):
-                    lab = "reference" if len(refs) == 1 else f"reference ({rlabel})"
-                    ax.plot(rres.t, getattr(rres, ref_attr)[:, j], label=lab, zorder=3,
-                            **(_REF_STYLE if i == 0 else {**_REF_STYLE, "linestyle": ":"}))
+                _draw_refs(ax, refs, ref_attr, j)
             for label, res in rs.items():
                 n, note = _cut(res, run_index)
                 _draw(ax, res.t, getattr(res, attr)[run_index, :, j], n, colors[label],

@@ -1,0 +1,458 @@
+"""The ``arm3dof`` command line. Only this module prints.
+
+Exit codes: 0 ok, 1 a check failed, 2 usage error, 3 input error (bad robot, URDF, gains,
+scenario, option), 4 a simulation diverged, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+from .exceptions import Arm3dofError, ConfigError
+
+__all__ = ["get_parser", "main"]
+
+log = logging.getLogger("arm3dof")
+
+CONTROLLER_CHOICES = ("pid", "smc", "stsmc", "all")
+
+
+# -- helpers ------------------------------------------------------------------------------
+def _load_robot(args: argparse.Namespace):
+    from .robot import load_robot
+
+    lock = None
+    if getattr(args, "lock_joints", None) is not None:
+        lock = [j for j in args.lock_joints.split(",") if j]
+    if getattr(args, "urdf", None):
+        return load_robot(urdf=args.urdf, package_dirs=args.package_dir or (), lock_joints=lock)
+    return load_robot(args.robot, package_dirs=args.package_dir or (), lock_joints=lock)
+
+
+def _controllers(choice: str) -> list[str]:
+    return ["pid", "smc", "stsmc"] if choice == "all" else [choice]
+
+
+def _fmt(x: float, digits: int = 4) -> str:
+    if x != x:  # NaN
+        return "—"
+    return f"{x:.{digits}f}"
+
+
+def _out_dir(args: argparse.Namespace, stem: str) -> Path:
+    """The output directory: ``--out`` or a fresh ``runs/<stem>-<time>``; refuse to clobber."""
+    if args.out is not None:
+        out = Path(args.out)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.force:
+            raise ConfigError(f"output directory {out} exists and is not empty; use --force")
+        return out
+    base = Path("runs") / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, i = base, 1
+    while out.exists():
+        i += 1
+        out = base.with_name(f"{base.name}-{i}")
+    return out
+
+
+class _Staging:
+    """Write a run directory in a sibling temp dir, moved into place only when complete."""
+
+    def __init__(self, final: Path) -> None:
+        self.final = final
+        final.parent.mkdir(parents=True, exist_ok=True)
+        self.dir = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+
+    def commit(self) -> Path:
+        if self.final.exists():
+            for p in self.dir.iterdir():
+                dest = self.final / p.name
+                if dest.is_dir():
+                    shutil.rmtree(dest)
+                p.replace(dest)
+            shutil.rmtree(self.dir, ignore_errors=True)
+        else:
+            self.dir.replace(self.final)
+        return self.final
+
+    def abort(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def metrics_table(exp) -> str:
+    """The per-joint metrics of every controller of an experiment, as plain text."""
+    lines = []
+    head = (f"{'controller':<10} {'joint':<10} {'rise [s]':>9} {'settle [s]':>10} "
+            f"{'over [%]':>9} {'under [%]':>9} {'IAE [rad·s]':>11} {'peak|u| [N·m]':>13} "
+            f"{'TV(u) [N·m/s]':>13}")
+    lines.append(head)
+    lines.append("-" * len(head))
+    for name, m in exp.metrics.items():
+        for j, (jn, st) in enumerate(zip(m.joint_names, m.step, strict=True)):
+            lines.append(
+                f"{name.upper() if j == 0 else '':<10} {jn:<10} {_fmt(st.rise_time):>9} "
+                f"{_fmt(st.settling_time):>10} {_fmt(st.overshoot, 3):>9} "
+                f"{_fmt(st.undershoot, 3):>9} {_fmt(m.iae[j]):>11} {_fmt(m.peak_torque[j], 2):>13} "
+                f"{_fmt(m.chattering[j], 1):>13}"
+            )
+        lines.append(f"{'':<10} cost J (4.25), w = {m.w:g}: {_fmt(m.cost)}")
+    return "\n".join(lines)
+
+
+def thesis_comparison(exp) -> str:
+    """This package's step figures beside the thesis's (SPEC §6) with the differences."""
+    from .thesis import THESIS_STEP
+
+    labels = ("rise [s]", "settle [s]", "over [%]", "under [%]")
+    lines = [f"{'controller':<10} {'joint':<7} {'figure':<11} {'arm3dof':>9} {'thesis':>9} "
+             f"{'diff':>9}"]
+    lines.append("-" * len(lines[0]))
+    for name, m in exp.metrics.items():
+        if name not in THESIS_STEP:
+            continue
+        for j, st in enumerate(m.step):
+            ours = (st.rise_time, st.settling_time, st.overshoot, st.undershoot)
+            for i, (label, a, b) in enumerate(zip(labels, ours, THESIS_STEP[name][j],
+                                                  strict=True)):
+                lines.append(
+                    f"{name.upper() if j == 0 and i == 0 else '':<10} "
+                    f"{str(j + 1) if i == 0 else '':<7} {label:<11} {_fmt(a):>9} {_fmt(b):>9} "
+                    f"{_fmt(a - b):>9}"
+                )
+    return "\n".join(lines)
+
+
+# -- commands -----------------------------------------------------------------------------
+def cmd_robots(args: argparse.Namespace) -> int:
+    from .robot import available_robots, load_robot
+
+    print(f"{'name':<18} {'joints':>6}  source")
+    for name in available_robots():
+        try:
+            r = load_robot(name)
+            n = str(r.nv)
+            src = "bundled" if r.is_thesis_arm() else "example-robot-data"
+            if r.locked_joints:
+                src += f" (locked by default: {', '.join(r.locked_joints)})"
+        except Arm3dofError as exc:
+            n, src = "?", f"unavailable: {exc}"
+        print(f"{name:<18} {n:>6}  {src}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from .checks import cross_check
+
+    robot = _load_robot(args)
+    report = cross_check(robot, n_states=args.states, seed=args.seed)
+    print(report.format_table())
+    return 0 if report.passed else 1
+
+
+def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool) -> int:
+    from .experiment import run_experiment, write_outputs
+    from .scenarios import load_scenario
+
+    robot = _load_robot(args)
+    scenario = load_scenario(args.scenario, seed=args.seed).with_options(
+        h=args.h, substeps=args.substeps, duration=args.duration
+    )
+    t0 = time.perf_counter()
+    exp = run_experiment(
+        robot, scenario, controllers, gains=args.gains, law=args.law,
+        switching=args.switching, eps=args.eps, torque_limit=args.torque_limit,
+        threads=args.threads,
+    )
+    elapsed = time.perf_counter() - t0
+    stem = f"{scenario.name}-{'-'.join(exp.results)}"
+    out = _out_dir(args, stem)
+    stage = _Staging(out)
+    try:
+        write_outputs(exp, stage.dir, command=["arm3dof", *sys.argv[1:]])
+        figures = _write_figures(exp, stage.dir)
+        scene = _write_scene(args, exp, stage.dir)
+        out = stage.commit()
+    except BaseException:
+        stage.abort()
+        raise
+    sc = scenario
+    fr = "friction on" if sc.friction is not None else "no friction"
+    dist = ", disturbance on" if sc.disturbance is not None else ""
+    print(f"{sc.name}: {sc.description}")
+    print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
+          f"{fr}{dist} · simulated in {elapsed:.2f} s")
+    print()
+    print(metrics_table(exp))
+    if compare:
+        print()
+        print("beside the thesis (Tables 5.3–5.15):")
+        print(thesis_comparison(exp))
+    print()
+    print(f"wrote {out}/")
+    names = ["trajectory.csv", "metrics.json", "manifest.json", *[p.name for p in figures]]
+    if scene is not None:
+        names.append(scene.name)
+    print("  " + ", ".join(names))
+    if scene is not None:
+        print(f"open the 3-D animation: {(out / scene.name).resolve().as_uri()}")
+    return 0
+
+
+def _write_figures(exp, out: Path) -> list[Path]:
+    try:
+        from .viz.plots import write_figure_set
+    except ImportError as exc:  # pragma: no cover - matplotlib is a dependency
+        log.warning("plots skipped: %s", exc)
+        return []
+    return list(write_figure_set(exp.results, out))
+
+
+def _write_scene(args: argparse.Namespace, exp, out: Path) -> Path | None:
+    if getattr(args, "viz", "none") != "html":
+        return None
+    from .viz.scene import SceneTrack, write_scene_html
+
+    first = next(iter(exp.results.values()))
+    tracks = [SceneTrack(label=name.upper(), q=res.q[0]) for name, res in exp.results.items()]
+    return write_scene_html(
+        out / "scene.html", exp.robot, first.t, tracks, q_ref=first.q_ref,
+        title=f"arm3dof · {exp.scenario.name}",
+    )
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .experiment import DEFAULT_W, run_experiment
+    from .outputs import atomic_write_json, atomic_write_text, write_csv
+    from .scenarios import load_scenario, read_toml
+    from .tuning import DEFAULT_ITERS, Objective, TuneConfig, default_bounds, gains_toml, tune
+
+    robot = _load_robot(args)
+    scenario = load_scenario(args.scenario, seed=args.seed).with_options(
+        h=args.h, substeps=args.substeps, duration=args.duration
+    )
+    name = args.controller
+    w = DEFAULT_W[name] if args.w is None else args.w
+    lower, upper = default_bounds(name, robot.nv)
+    if args.bounds is not None:
+        table = read_toml(args.bounds)
+        try:
+            lower = np.asarray(table["lower"], dtype=float)
+            upper = np.asarray(table["upper"], dtype=float)
+        except (KeyError, TypeError, ValueError):
+            raise ConfigError(f"{args.bounds}: needs lower = [...] and upper = [...]") from None
+    config = TuneConfig(
+        controller=name, scenario=scenario.name, swarm=args.swarm,
+        iters=args.iters or DEFAULT_ITERS[name], seed=args.seed,
+        lower=tuple(map(float, lower)), upper=tuple(map(float, upper)), w=float(w),
+    )
+    if args.resume is not None:
+        out = Path(args.resume)
+        if not (out / "checkpoint.npz").exists():
+            raise ConfigError(f"--resume {out}: no checkpoint.npz there")
+    else:
+        out = _out_dir(args, f"tune-{name}-{scenario.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    objective = Objective(robot, scenario, name, w, threads=args.threads)
+    ckpt = out / "checkpoint.npz"
+    print(f"tuning {name.upper()} on {scenario.name}: swarm {config.swarm}, "
+          f"{config.iters} iterations, seed {config.seed}, w = {w:g}, "
+          f"{config.swarm * config.iters} simulations -> {out}/", file=sys.stderr)
+    bar = _Progress(config.iters)
+    t0 = time.perf_counter()
+    try:
+        result = tune(objective, config, checkpoint=ckpt, resume=args.resume is not None,
+                      on_iteration=bar.update)
+    except KeyboardInterrupt:
+        bar.close()
+        from .tuning import read_checkpoint
+
+        if ckpt.exists():
+            partial = read_checkpoint(ckpt, objective, config)
+            atomic_write_text(out / "gains.toml", gains_toml(
+                name, partial.gains,
+                f"best gains so far: interrupted after {partial.iterations} of {config.iters} "
+                f"iterations, J = {partial.cost:.6g}\nresume with: arm3dof tune {name} "
+                f"--resume {out}"))
+            print(f"arm3dof: interrupted; best gains so far in {out / 'gains.toml'}; "
+                  f"resume with --resume {out}", file=sys.stderr)
+        return 130
+    bar.close()
+    elapsed = time.perf_counter() - t0
+    comment = (f"{name.upper()} gains tuned by PSO on {scenario.name}: J = {result.cost:.6g} "
+               f"(w = {w:g}), swarm {config.swarm}, {config.iters} iterations, seed "
+               f"{config.seed}")
+    atomic_write_text(out / "gains.toml", gains_toml(name, result.gains, comment))
+    write_csv(out / "history.csv", ["iteration", "best_cost", "mean_cost"],
+              ([i + 1, b, m] for i, (b, m) in enumerate(zip(result.history, result.mean_cost,
+                                                             strict=True))))
+    from .viz.plots import plot_convergence, save_figure
+
+    save_figure(plot_convergence(list(result.history),
+                                 title=f"PSO convergence · {name.upper()} · {scenario.name}"),
+                out / "convergence.png")
+    tuned = run_experiment(robot, scenario, [name], gains={name: result.gains})
+    rows = {"tuned": tuned.metrics[name].as_dict()}
+    print(f"\nbest J = {result.cost:.6g} after {result.iterations} iterations "
+          f"({result.evaluations} simulations in {elapsed:.2f} s)")
+    for g, v in result.gains.items():
+        print(f"  {g:<4} = [{', '.join(f'{x:.4f}' for x in v)}]")
+    print("\ntuned:")
+    print(metrics_table(tuned))
+    if robot.is_thesis_arm():
+        thesis = run_experiment(robot, scenario, [name])
+        rows["thesis_gains"] = thesis.metrics[name].as_dict()
+        print("\nwith the thesis's gains:")
+        print(metrics_table(thesis))
+    atomic_write_json(out / "metrics.json", rows)
+    atomic_write_json(out / "manifest.json", {
+        "command": ["arm3dof", *sys.argv[1:]], "config": {
+            **{k: v for k, v in vars(config).items()}, "lower": list(config.lower),
+            "upper": list(config.upper)},
+        "robot": robot.name, "scenario": scenario.data, "elapsed_s": elapsed,
+    })
+    print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {scenario.name} --controller {name} "
+          f"--gains {out / 'gains.toml'}), history.csv, convergence.png, metrics.json, "
+          "manifest.json, checkpoint.npz")
+    return 0
+
+
+class _Progress:
+    """A one-line progress bar on stderr with the best cost so far."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.t0 = total, time.perf_counter()
+        self.tty = sys.stderr.isatty()
+
+    def update(self, it: int, best: float) -> None:
+        width = 30
+        done = int(width * it / self.total)
+        line = (f"[{'#' * done}{'.' * (width - done)}] {it}/{self.total}  best J = {best:.6g}  "
+                f"{time.perf_counter() - self.t0:.1f} s")
+        if self.tty:
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+        elif it == self.total or it % max(1, self.total // 10) == 0:
+            print(line, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=sys.stderr)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    return _run_common(args, _controllers(args.controller), compare=False)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    return _run_common(args, ["pid", "smc", "stsmc"], compare=True)
+
+
+# -- parser -------------------------------------------------------------------------------
+def _add_robot(p: argparse.ArgumentParser) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--robot", default="arm3dof",
+                   help="bundled or example-robot-data robot (see `arm3dof robots`)")
+    g.add_argument("--urdf", type=Path, help="path to a URDF file")
+    p.add_argument("--package-dir", action="append", type=Path,
+                   help="directory for package:// mesh URIs (repeatable)")
+    p.add_argument("--lock-joints", metavar="A,B",
+                   help="joints to lock at neutral (default: the robot's, e.g. Panda fingers)")
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="step, setpoint, disturbance, ramp, sine, openloop, or a "
+                                    "TOML file")
+    _add_robot(p)
+    p.add_argument("--gains", default=None, metavar="FILE|preset",
+                   help="gains TOML (as written by `arm3dof tune`) or preset 'thesis' "
+                        "(default, thesis arm only)")
+    p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
+    p.add_argument("--force", action="store_true", help="write into an existing --out")
+    p.add_argument("--viz", choices=("html", "none"), default="none",
+                   help="html: write scene.html, the 3-D animation (default none)")
+    p.add_argument("--h", type=float, help="control period [s] (scenario default 0.01)")
+    p.add_argument("--substeps", type=int, help="RK4 steps per control period (default 1)")
+    p.add_argument("--duration", type=float, help="simulated time [s] (scenario default)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the disturbance noise")
+    p.add_argument("--law", choices=("thesis", "full"), default="thesis",
+                   help="sliding-mode law: the thesis's, or with the equivalent-control term")
+    p.add_argument("--switching", choices=("tanh", "sign", "sat"), default="tanh",
+                   help="switching function of SMC/STSMC (default tanh(s/eps))")
+    p.add_argument("--eps", type=float, help="boundary layer of tanh/sat (default 0.9 SMC, "
+                                             "0.6 STSMC)")
+    p.add_argument("--torque-limit", type=float, help="saturate |u| at this [N·m]")
+    p.add_argument("--threads", type=int, default=1, help="Pinocchio threads (default 1)")
+
+
+def get_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``arm3dof`` command."""
+    parser = argparse.ArgumentParser(
+        prog="arm3dof",
+        description="Model a robot arm from its URDF, drive it with PID, SMC and STSMC, "
+                    "tune the gains by PSO, and see the result.",
+    )
+    parser.add_argument("--version", action="version", version=f"arm3dof {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="simulate a scenario and write its results")
+    _add_run_options(p)
+    p.add_argument("--controller", choices=CONTROLLER_CHOICES, default="stsmc",
+                   help="controller (default stsmc, the thesis's proposal)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("compare", help="run PID, SMC and STSMC and compare with the thesis")
+    _add_run_options(p)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("tune", help="tune a controller's gains by PSO (pyswarms)")
+    p.add_argument("controller", choices=("pid", "smc", "stsmc"))
+    p.add_argument("--scenario", default="step", help="scenario to tune on (default step)")
+    _add_robot(p)
+    p.add_argument("--swarm", type=int, default=50, help="particles (default 50)")
+    p.add_argument("--iters", type=int, help="iterations (default 40; 20 for pid)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the swarm (default 0)")
+    p.add_argument("--bounds", type=Path, help="TOML with lower = [...] and upper = [...]")
+    p.add_argument("--w", type=float, help="torque weight of J (default 0.1 pid, 0.05 smc/stsmc)")
+    p.add_argument("--threads", type=int, default=2, help="Pinocchio threads (default 2)")
+    p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
+    p.add_argument("--force", action="store_true", help="write into an existing --out")
+    p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
+    p.add_argument("--h", type=float, help="control period [s]")
+    p.add_argument("--substeps", type=int, help="RK4 steps per control period")
+    p.add_argument("--duration", type=float, help="simulated time [s]")
+    p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("check", help="cross-check Pinocchio against the closed-form model")
+    _add_robot(p)
+    p.add_argument("--states", type=int, default=1000, help="random states (default 1000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("robots", help="list the robots --robot accepts")
+    p.set_defaults(func=cmd_robots)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse ``argv``, run the command, map errors to exit codes."""
+    parser = get_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args))
+    except Arm3dofError as exc:
+        print(f"arm3dof: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("arm3dof: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,350 @@
+"""Gain tuning by particle swarm optimisation (section 4.5), with pyswarms.
+
+The whole swarm is one batch of the simulator: every PSO iteration is a single
+:func:`~arm3dof.simulate.simulate` call over ``(n_particles, dims)`` gain vectors, so there is
+no Python loop over particles. A particle whose run diverges gets an infinite cost.
+
+The swarm is pyswarms' ``GlobalBestPSO`` (star topology, ``nearest`` boundary handling).
+``GlobalBestPSO.optimize`` resets the personal bests on every call, which rules out
+checkpointing between iterations, so :func:`tune` runs the same iteration
+(``compute_pbest``, ``compute_gbest``, ``compute_velocity``, ``compute_position``) on the
+optimiser's own swarm, topology and handlers, one iteration at a time, saving a checkpoint
+after each. pyswarms draws from NumPy's global RNG and reconfigures the root logger (and
+writes ``report.log``) when built: both are contained here — the global RNG is swapped for a
+seeded state during each iteration and restored after, and the logger changes are undone.
+
+Defaults per controller (SPEC §4, Tables 5.1, 5.6, 5.11): bounds, swarm size 50, and 40
+iterations (20 for PID). The PSO coefficients are ``c1 = c2 = 1.49``, ``w = 0.72``
+(MATLAB ``particleswarm``'s self/social weights with a fixed inertia).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controllers import get_controller
+from .dynamics import Dynamics
+from .exceptions import ConfigError
+from .metrics import cost_j
+from .outputs import atomic_write_bytes
+from .robot import Robot
+from .scenarios import Scenario
+from .simulate import simulate
+
+__all__ = [
+    "DEFAULT_BOUNDS",
+    "DEFAULT_ITERS",
+    "Objective",
+    "TuneConfig",
+    "TuneResult",
+    "default_bounds",
+    "tune",
+]
+
+log = logging.getLogger(__name__)
+
+#: Thesis bounds per controller for the 3-DOF arm: (lower, upper) of the gain vector.
+DEFAULT_BOUNDS: dict[str, tuple[list[float], list[float]]] = {
+    "stsmc": ([0, 0, 0, 0.1, 0.1, 0.1, 0, 0, 0], [25, 25, 25, 50, 50, 50, 20, 20, 20]),
+    "smc": ([0] * 9, [20, 20, 20, 50, 50, 50, 20, 20, 20]),
+    "pid": ([0.1, 0.1, 0.1], [30, 20, 20]),
+}
+#: Thesis iteration counts per controller.
+DEFAULT_ITERS: dict[str, int] = {"stsmc": 40, "smc": 40, "pid": 20}
+#: PSO coefficients (cognitive c1, social c2, inertia w).
+PSO_OPTIONS: dict[str, float] = {"c1": 1.49, "c2": 1.49, "w": 0.72}
+
+
+def default_bounds(controller: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis's bounds, extended to ``n`` joints by repeating each gain's first bound."""
+    cls = get_controller(controller)
+    lower, upper = (np.asarray(b, dtype=float) for b in DEFAULT_BOUNDS[cls.name])
+    if cls.vector_size(n) == lower.size:
+        return lower, upper
+    lo, hi, i = [], [], 0
+    for _, size in cls.vector_layout(3):
+        lo += [lower[i]] * (n if size == 3 else size)
+        hi += [upper[i]] * (n if size == 3 else size)
+        i += size
+    return np.array(lo), np.array(hi)
+
+
+class Objective:
+    """The cost J (4.25) of a whole swarm: gain vectors (P, p) -> costs (P,).
+
+    Args:
+        robot: the arm (plant and controller model).
+        scenario: the scenario simulated for every particle.
+        controller: controller name.
+        w: torque weight of J.
+        threads: Pinocchio threads.
+        controller_options: law, switching, eps, torque_limit.
+    """
+
+    def __init__(
+        self, robot: Robot, scenario: Scenario, controller: str, w: float, threads: int = 1,
+        **controller_options: Any,
+    ) -> None:
+        self.cls = get_controller(controller)
+        self.dyn = Dynamics(robot, threads=threads)
+        self.scenario, self.w, self.n = scenario, float(w), robot.nv
+        self.options = controller_options
+        self.evaluations = 0
+
+    def simulate(self, x: np.ndarray):
+        """Simulate the particles ``x`` (P, p); returns the batched SimResult."""
+        gains = self.cls.gains_from_vector(np.asarray(x, dtype=float), self.n)
+        ctrl = self.cls(self.dyn, gains, **self.options)
+        sc = self.scenario
+        res = simulate(
+            self.dyn, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),
+            duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=sc.friction,
+            disturbance=sc.disturbance, on_divergence="mark", scenario=sc.name,
+        )
+        self.evaluations += int(np.asarray(x).shape[0])
+        return res
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return cost_j(self.simulate(x), self.w)
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """What a tuning run optimises, and how (recorded in its checkpoint and manifest)."""
+
+    controller: str
+    scenario: str
+    swarm: int
+    iters: int
+    seed: int
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    w: float
+    options: dict[str, float] = field(default_factory=lambda: dict(PSO_OPTIONS))
+
+    def __post_init__(self) -> None:
+        if self.swarm < 2:
+            raise ConfigError(f"the swarm needs at least 2 particles, got {self.swarm}")
+        if self.iters < 1:
+            raise ConfigError(f"iterations must be >= 1, got {self.iters}")
+        lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+        if lo.shape != hi.shape or np.any(lo > hi) or not np.all(np.isfinite(lo + hi)):
+            raise ConfigError("bounds must be finite with lower <= upper for every gain")
+
+    def digest(self) -> str:
+        """A hash of everything that must match for a checkpoint to be resumed."""
+        d = asdict(self)
+        d.pop("iters")  # a resumed run may ask for more iterations
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The outcome of a tuning run.
+
+    Attributes:
+        gains: best gains, name -> list per joint.
+        vector: best gain vector (p,).
+        cost: its cost J.
+        history: best cost after each iteration so far.
+        mean_cost: mean finite cost of the swarm at each iteration.
+        iterations: iterations done; complete: whether all ``config.iters`` were done.
+        evaluations: closed-loop simulations run by this process.
+        elapsed: wall time of this process's iterations [s].
+    """
+
+    config: TuneConfig
+    gains: dict[str, list[float]]
+    vector: np.ndarray
+    cost: float
+    history: tuple[float, ...]
+    mean_cost: tuple[float, ...]
+    iterations: int
+    complete: bool
+    evaluations: int
+    elapsed: float
+
+
+@contextmanager
+def _global_rng(state: dict[str, Any]) -> Iterator[None]:
+    """Run pyswarms with NumPy's global RNG set to ``state``; save it back; restore the user's."""
+    saved = np.random.get_state()
+    np.random.set_state(state["rng"])
+    try:
+        yield
+    finally:
+        state["rng"] = np.random.get_state()
+        np.random.set_state(saved)
+
+
+@contextmanager
+def _contained_pyswarms() -> Iterator[None]:
+    """Undo what building a pyswarms optimiser does to logging and the working directory."""
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="arm3dof-pyswarms-") as tmp:
+        os.chdir(tmp)  # its report.log lands here and is deleted
+        try:
+            yield
+        finally:
+            os.chdir(cwd)
+            for h in list(root.handlers):
+                if h not in handlers:
+                    root.removeHandler(h)
+                    h.close()
+            root.setLevel(level)
+
+
+def _checkpoint_bytes(opt: Any, it: int, rng: dict[str, Any], history: list[float],
+                      mean_cost: list[float], digest: str) -> bytes:
+    import io
+
+    key = rng["rng"]
+    buf = io.BytesIO()
+    np.savez(
+        buf, iteration=it, digest=digest, position=opt.swarm.position,
+        velocity=opt.swarm.velocity, pbest_pos=opt.swarm.pbest_pos,
+        pbest_cost=opt.swarm.pbest_cost, best_pos=opt.swarm.best_pos,
+        best_cost=opt.swarm.best_cost, rng_keys=key[1], rng_pos=key[2], rng_gauss=key[3],
+        rng_cached=key[4], history=np.asarray(history), mean_cost=np.asarray(mean_cost),
+    )
+    return buf.getvalue()
+
+
+def tune(
+    objective: Objective,
+    config: TuneConfig,
+    *,
+    checkpoint: Path | None = None,
+    resume: bool = False,
+    on_iteration: Callable[[int, float], None] | None = None,
+) -> TuneResult:
+    """Minimise J over the controller's gain vector with pyswarms' GlobalBestPSO.
+
+    Args:
+        objective: the swarm cost (a batch of simulations per call).
+        config: swarm size, iterations, seed, bounds.
+        checkpoint: file saved (atomically) after every iteration, if given.
+        resume: continue from ``checkpoint`` (which must exist and match ``config``).
+        on_iteration: called as ``on_iteration(iteration, best_cost)`` after each one.
+
+    A ``KeyboardInterrupt`` during an iteration is re-raised after the checkpoint of the
+    last complete iteration is on disk; :func:`tune` can then be called with ``resume``.
+    The same config and seed give the same gains, bit for bit.
+    """
+    lower, upper = np.asarray(config.lower), np.asarray(config.upper)
+    dims = lower.size
+    expected = objective.cls.vector_size(objective.n)
+    if dims != expected:
+        raise ConfigError(f"bounds have {dims} entries; {objective.cls.name} for "
+                          f"{objective.n} joints has {expected} gains")
+    gen = np.random.Generator(np.random.PCG64(config.seed))
+    init_pos = lower + (upper - lower) * gen.random((config.swarm, dims))
+    rng: dict[str, Any] = {"rng": np.random.RandomState(config.seed).get_state()}
+    with _contained_pyswarms(), _global_rng(rng):
+        import pyswarms as ps  # importing it, too, configures logging
+        from pyswarms.backend.operators import compute_pbest
+
+        opt = ps.single.GlobalBestPSO(
+            n_particles=config.swarm, dimensions=dims, options=dict(config.options),
+            bounds=(lower, upper), bh_strategy="nearest", init_pos=init_pos,
+        )
+    opt.rep.logger.disabled = True
+    history: list[float] = []
+    mean_cost: list[float] = []
+    start = 0
+    opt.swarm.pbest_cost = np.full(config.swarm, np.inf)
+    opt.swarm.best_cost = np.inf
+    if resume:
+        if checkpoint is None or not checkpoint.exists():
+            raise ConfigError(f"nothing to resume: no checkpoint at {checkpoint}")
+        with np.load(checkpoint) as ck:
+            if str(ck["digest"]) != config.digest():
+                raise ConfigError(f"{checkpoint} belongs to a different tuning configuration")
+            start = int(ck["iteration"])
+            for name in ("position", "velocity", "pbest_pos", "pbest_cost", "best_pos"):
+                setattr(opt.swarm, name, np.array(ck[name]))
+            opt.swarm.best_cost = float(ck["best_cost"])
+            rng["rng"] = ("MT19937", np.array(ck["rng_keys"]), int(ck["rng_pos"]),
+                          int(ck["rng_gauss"]), float(ck["rng_cached"]))
+            history, mean_cost = list(ck["history"]), list(ck["mean_cost"])
+        log.info("resuming %s at iteration %d", checkpoint, start)
+    opt.bh.memory = opt.swarm.position
+    opt.vh.memory = opt.swarm.position
+    evals0 = objective.evaluations
+    t0 = time.perf_counter()
+    for it in range(start, config.iters):
+        with _global_rng(rng):
+            cost = objective(opt.swarm.position)
+            swarm = opt.swarm
+            swarm.current_cost = cost
+            swarm.pbest_pos, swarm.pbest_cost = compute_pbest(swarm)
+            swarm.best_pos, swarm.best_cost = opt.top.compute_gbest(swarm)
+            swarm.velocity = opt.top.compute_velocity(swarm, opt.velocity_clamp, opt.vh,
+                                                      opt.bounds)
+            swarm.position = opt.top.compute_position(swarm, opt.bounds, opt.bh)
+        history.append(float(swarm.best_cost))
+        finite = cost[np.isfinite(cost)]
+        mean_cost.append(float(finite.mean()) if finite.size else float("inf"))
+        if checkpoint is not None:
+            atomic_write_bytes(checkpoint, _checkpoint_bytes(
+                opt, it + 1, rng, history, mean_cost, config.digest()))
+        if on_iteration is not None:
+            on_iteration(it + 1, float(swarm.best_cost))
+    return _result(objective, config, opt, history, mean_cost, evals0, t0)
+
+
+def _result(objective: Objective, config: TuneConfig, opt: Any, history: list[float],
+            mean_cost: list[float], evals0: int, t0: float) -> TuneResult:
+    best = int(np.argmin(opt.swarm.pbest_cost))
+    vector = np.array(opt.swarm.pbest_pos[best])
+    gains = objective.cls.gains_from_vector(vector, objective.n)
+    return TuneResult(
+        config=config,
+        gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
+        vector=vector,
+        cost=float(opt.swarm.pbest_cost[best]),
+        history=tuple(history),
+        mean_cost=tuple(mean_cost),
+        iterations=len(history),
+        complete=len(history) >= config.iters,
+        evaluations=objective.evaluations - evals0,
+        elapsed=time.perf_counter() - t0,
+    )
+
+
+def read_checkpoint(checkpoint: Path, objective: Objective, config: TuneConfig) -> TuneResult:
+    """The best gains recorded in a checkpoint (e.g. after an interrupted run)."""
+    with np.load(checkpoint) as ck:
+        pbest_cost, pbest_pos = np.array(ck["pbest_cost"]), np.array(ck["pbest_pos"])
+        history, mean_cost = list(ck["history"]), list(ck["mean_cost"])
+    best = int(np.argmin(pbest_cost))
+    gains = objective.cls.gains_from_vector(pbest_pos[best], objective.n)
+    return TuneResult(
+        config=config, gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
+        vector=pbest_pos[best], cost=float(pbest_cost[best]), history=tuple(history),
+        mean_cost=tuple(mean_cost), iterations=len(history),
+        complete=len(history) >= config.iters, evaluations=0, elapsed=0.0,
+    )
+
+
+def gains_toml(controller: str, gains: dict[str, list[float]], comment: str = "") -> str:
+    """Gains as a TOML table that ``arm3dof run --gains`` and :func:`load_gains` read."""
+    lines = [f"# {line}" for line in comment.splitlines()] if comment else []
+    lines.append(f"[{controller}]")
+    for k, v in gains.items():
+        lines.append(f"{k} = [{', '.join(repr(float(x)) for x in v)}]")
+    return "\n".join(lines) + "\n"
