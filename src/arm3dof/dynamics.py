@@ -77,6 +77,19 @@ class Dynamics:
         pin.abaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, tau.T, out.T)
         return out
 
+    def native_plant(self):
+        """The native RK4 plant step for this model (see :mod:`arm3dof.native`), cached.
+
+        Raises:
+            RuntimeError: the native library is not built.
+            ValueError: the model has a joint kind the native step does not handle.
+        """
+        if getattr(self, "_native", None) is None:
+            from .native import NativePlant
+
+            self._native = NativePlant(self.model, self.threads)
+        return self._native
+
     def aba_kernel(self, batch: int):
         """Unchecked forward dynamics for the simulator's hot loop.
 

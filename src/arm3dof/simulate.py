@@ -99,6 +99,28 @@ class SimResult:
         )
 
 
+def _native_stepper(plant: Dynamics, backend: str, batch: int, fv, fs, smooth: bool,
+                    eps: float):
+    """The native RK4 step if the backend asks for it and it can run, else None."""
+    if backend == "numpy":
+        return None
+    if backend not in ("auto", "native"):
+        raise ConfigError(f"backend must be 'auto', 'numpy' or 'native', got {backend!r}")
+    from . import native
+
+    if not native.available(compile_if_missing=backend == "native"):
+        if backend == "native":
+            raise ConfigError("the native plant step could not be built (see the log)")
+        return None
+    try:
+        return plant.native_plant().stepper(batch, fv, fs, smooth, eps,
+                                            threads=plant._threads(batch))
+    except ValueError as exc:
+        if backend == "native":
+            raise ConfigError(str(exc)) from None
+        return None
+
+
 def time_grid(duration: float, h: float) -> np.ndarray:
     """The control instants ``0, h, 2h, ..., duration`` [s], shape (steps + 1,).
 
@@ -131,6 +153,7 @@ def simulate(
     disturbance: Disturbance | None = None,
     max_speed: float = 1e3,
     on_divergence: Literal["auto", "raise", "mark"] = "auto",
+    backend: Literal["auto", "numpy", "native"] = "auto",
     scenario: str = "",
     joint_names: tuple[str, ...] = (),
 ) -> SimResult:
@@ -149,6 +172,10 @@ def simulate(
         disturbance: disturbance torques on the plant (None: none).
         max_speed: a joint speed beyond this [rad/s] counts as divergence.
         on_divergence: ``"raise"``, ``"mark"``, or ``"auto"`` (raise for B = 1, else mark).
+        backend: the plant integration: ``"numpy"`` (Pinocchio's batched ABA between NumPy
+            RK4 stages), ``"native"`` (the same RK4 step in one C++ call per period,
+            :mod:`arm3dof.native`, compiled if needed), or ``"auto"`` (native if already
+            built and the model's joints allow it, else NumPy).
         scenario: a name recorded in the result.
         joint_names: recorded in the result.
 
@@ -205,6 +232,8 @@ def simulate(
     tau = np.empty((batch, n))
     fbuf = np.empty((batch, n))
     aba = plant.aba_kernel(batch)
+    native_step = _native_stepper(plant, backend, batch, fv, fs, smooth,
+                                  fr.eps if fr is not None else 1.0)
     views = {id(st): (st[0].T, st[1].T) for st in (x, xs)}
     tau_t, acc_t = tau.T, k[1].T
 
@@ -239,7 +268,9 @@ def simulate(
         u_held = u - tau_d[i]
         if diverged.any():
             u_held[diverged] = 0.0
-        for _ in range(substeps):
+        if native_step is not None:
+            native_step(u_held, x[0], x[1], dt, substeps)
+        for _ in range(0 if native_step is not None else substeps):
             deriv(x, u_held)
             np.multiply(k, acc_w[0], out=acc)
             for c, w in zip(stage_c, acc_w[1:], strict=True):

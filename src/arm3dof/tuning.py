@@ -90,17 +90,19 @@ class Objective:
         controller: controller name.
         w: torque weight of J.
         threads: Pinocchio threads.
+        backend: plant integration, see :func:`~arm3dof.simulate.simulate`.
         controller_options: law, switching, eps, torque_limit.
     """
 
     def __init__(
         self, robot: Robot, scenario: Scenario, controller: str, w: float, threads: int = 1,
-        **controller_options: Any,
+        backend: str = "auto", **controller_options: Any,
     ) -> None:
         self.cls = get_controller(controller)
         self.dyn = Dynamics(robot, threads=threads)
         self.scenario, self.w, self.n = scenario, float(w), robot.nv
         self.options = controller_options
+        self.backend = backend
         self.evaluations = 0
 
     def simulate(self, x: np.ndarray):
@@ -112,6 +114,7 @@ class Objective:
             self.dyn, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=sc.friction,
             disturbance=sc.disturbance, on_divergence="mark", scenario=sc.name,
+            backend=self.backend,  # type: ignore[arg-type]
         )
         self.evaluations += int(np.asarray(x).shape[0])
         return res

@@ -11,7 +11,8 @@ How the file is built, and why:
 
 * The arm geometry comes from ``robot.visual_model``: Pinocchio's coal/hpp-fcl primitives
   (sphere, box, cylinder, capsule, cone, ellipsoid) and mesh files (STL, DAE, OBJ, read with
-  meshcat's ``*MeshGeometry.from_file``; scale from ``meshScale``, colour from ``meshColor``).
+  meshcat's ``*MeshGeometry.from_file``; scale from ``meshScale``, colour from ``meshColor``
+  — a Collada file's own materials are not used).
   Other mesh formats fall back to the triangles Pinocchio already loaded. A pose of geometry
   ``g`` is ``oMi[parentJoint] · placement`` — the ``oMg`` of ``pin.updateGeometryPlacements`` —
   so only the joints are animated and the geometries hang under them with fixed placements.
@@ -25,12 +26,20 @@ How the file is built, and why:
   binds to the loaded arms and the page makes no request at all, not even to ``data:`` URLs.
 * ``meshcat.Visualizer()`` starts a local ZeroMQ/HTTP server process: it is stopped in a
   ``finally``, also when something fails half-way. The file is written atomically.
+* The page adds an overlay (title, one colour per track, the current time) and a JSON block
+  of metadata (:func:`scene_metadata`, :func:`scene_time_range`). The camera is placed to
+  fit all arms (meshcat's ``/Cameras/default/rotated/<object>`` position); meshcat's fixed
+  20 m grid is replaced by a ground grid sized to the arms. In the page, meshcat's viewer is
+  ``viewer``: ``viewer.animator.duration`` is the clip length, ``viewer.animator.seek(t)``
+  shows time ``t`` from the start, and ``window.arm3dofScene.ready`` turns true when loaded.
 
 Frames are decimated to ``fps`` (default 30 frames per second of simulated time): frame k
 shows the sample nearest to ``t[0] + k/fps``, and the last sample is always a frame, so a
 10 s run gives 301 frames (300 intervals) and the animation lasts exactly ``t[-1] - t[0]``.
-The file size is about 0.9 MB of viewer JavaScript plus, for the 3-joint arm, roughly 25 kB
-per arm (or ghost) per 10 s at 30 fps; meshes add their file size (x 4/3) once.
+File sizes, 10 s of the 3-joint arm at 30 fps: 0.92 MB with one arm, 0.97 MB with one arm
+and its reference ghost, 1.03 MB with three arms, 1.19 MB with three arms and ghosts — 0.85 MB
+of viewer JavaScript plus about 27 kB per arm or ghost, linear in ``fps`` and in the duration.
+Meshes add 4/3 of their file size, once (a UR5 scene is about 10 MB).
 """
 
 from __future__ import annotations
@@ -47,6 +56,7 @@ import re
 import subprocess
 import tempfile
 import uuid as uuidlib
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,6 +186,7 @@ def build_scene_html(
 ) -> str:
     """The scene of :func:`write_scene_html` as an HTML string (arguments as there)."""
     t_arr, track_list, q_ref_arr, fps = _validate(robot, t, tracks, q_ref, fps, title, spacing)
+    _import_meshcat()
     idx = frame_indices(t_arr, fps)
     scene = _SceneData.compute(robot, t_arr, idx, track_list, q_ref_arr, spacing)
     commands = _SceneCommands(robot, scene, fps=fps, autoplay=autoplay, loop=loop)
@@ -501,7 +512,7 @@ def _rgb_int(rgba: Sequence[float]) -> int:
     return (r << 16) | (g << 8) | b
 
 
-def _translation(p: Sequence[float]) -> np.ndarray:
+def _translation(p: Sequence[float] | np.ndarray) -> np.ndarray:
     m = np.eye(4)
     m[:3, 3] = p
     return m
@@ -518,7 +529,7 @@ def _float32_ext(values: np.ndarray) -> Any:
 
 
 def _tree_object(root: dict[str, Any], geometries: list[dict[str, Any]],
-                 materials: list[dict[str, Any]], textures: list[dict[str, Any]]) -> Any:
+                 materials: list[dict[str, Any]]) -> Any:
     """A whole three.js object tree (groups and meshes sharing geometries and materials) as a
     meshcat ``Object`` that ``set_object`` sends as is."""
     import meshcat.geometry as mg
@@ -532,7 +543,7 @@ def _tree_object(root: dict[str, Any], geometries: list[dict[str, Any]],
                 "metadata": {"version": 4.5, "type": "Object"},
                 "geometries": geometries,
                 "materials": materials,
-                "textures": textures,
+                "textures": [],
                 "images": [],
                 "object": root,
             }
@@ -546,9 +557,9 @@ class _TreeBuilder:
     def __init__(self) -> None:
         self.geometries: list[dict[str, Any]] = []
         self.materials: list[dict[str, Any]] = []
-        self.textures: list[dict[str, Any]] = []
         self._geom_keys: dict[Any, str | None] = {}
         self._mat_keys: dict[Any, str] = {}
+        self.skipped: set[str] = set()
 
     @staticmethod
     def uid() -> str:
@@ -617,7 +628,8 @@ def _bvh_geometry(geom: Any) -> dict[str, Any] | None:
     """Triangles Pinocchio already loaded (already scaled), as a three.js BufferGeometry."""
     try:
         verts = np.asarray(geom.vertices(), dtype=np.float32).reshape(-1, 3)
-        tris = np.array([np.array(geom.tri_indices(i))[:3] for i in range(geom.num_tris)],
+        tris = np.array([(tr[0], tr[1], tr[2]) for tr in map(geom.tri_indices,
+                                                               range(geom.num_tris))],
                         dtype=np.uint32).reshape(-1, 3)
     except Exception:  # noqa: BLE001 - not a triangle mesh
         return None
@@ -643,9 +655,10 @@ def _u32_ext(values: np.ndarray) -> Any:
 
 
 def _geometry_nodes(
-    builder: _TreeBuilder, geom_obj: Any, name: str, material: str
+    builder: _TreeBuilder, geom_obj: Any, index: int, name: str, material: str
 ) -> list[dict[str, Any]]:
-    """Nodes drawing one Pinocchio geometry object at its placement in its joint frame."""
+    """Nodes drawing one Pinocchio geometry object (number ``index`` of its model) at its
+    placement in its joint frame."""
     geom = geom_obj.geometry
     kind = type(geom).__name__
     place = geom_obj.placement.homogeneous
@@ -687,10 +700,13 @@ def _geometry_nodes(
         scale = np.diag(np.concatenate([np.asarray(geom_obj.meshScale, dtype=float), [1.0]]))
         if gid:
             return [builder.mesh(name, gid, material, place @ scale)]
-    gid = builder.geometry(("bvh", id(geom)), lambda: _bvh_geometry(geom))
+    gid = builder.geometry(("triangles", index), lambda: _bvh_geometry(geom))
     if gid:  # the loaded triangles are already scaled
         return [builder.mesh(name, gid, material, place)]
-    logger.warning("3-D scene: geometry %r (%s) cannot be drawn; skipped", geom_obj.name, kind)
+    if geom_obj.name not in builder.skipped:
+        builder.skipped.add(geom_obj.name)
+        logger.warning("3-D scene: geometry %r (%s) cannot be drawn; skipped", geom_obj.name,
+                       kind)
     return []
 
 
@@ -742,7 +758,7 @@ class _SceneCommands:
                 mat = builder.material(REFERENCE_COLOR, GHOST_OPACITY, True)
             else:
                 mat = builder.material(_rgb_int(g.meshColor), float(g.meshColor[3]), False)
-            nodes = _geometry_nodes(builder, g, f"{prefix}_g{gi}", mat)
+            nodes = _geometry_nodes(builder, g, gi, f"{prefix}_g{gi}", mat)
             by_joint.setdefault(int(g.parentJoint), []).extend(nodes)
         children = list(by_joint.get(0, []))
         for j in self.scene.animated_joints:
@@ -763,7 +779,7 @@ class _SceneCommands:
                 children.append(self._arm_tree(builder, f"r{i}", sc.ghost, sc.offsets[i], True,
                                                f"reference{i}"))
         root = _TreeBuilder.group("arms", np.eye(4), children)
-        return _tree_object(root, builder.geometries, builder.materials, builder.textures)
+        return _tree_object(root, builder.geometries, builder.materials)
 
     def animation(self, path: Any) -> Any:
         """A meshcat Animation with one clip on ``path`` and float32 keyframe tracks."""
@@ -795,6 +811,24 @@ class _SceneCommands:
         anim.clips[path] = clip
         return anim
 
+    def ground_grid(self) -> Any:
+        """Grid lines on the ground plane z = 0 under the arms, a round cell size apart."""
+        import meshcat.geometry as mg
+
+        sc = self.scene
+        raw = sc.reach / 4.0
+        mag = 10.0 ** math.floor(math.log10(raw))
+        cell = min((c * mag for c in (1.0, 2.0, 2.5, 5.0, 10.0)), key=lambda c: abs(c - raw))
+        margin = 0.3 * sc.reach
+        lo = sc.center - sc.extent / 2.0 - margin
+        hi = sc.center + sc.extent / 2.0 + margin
+        xs = np.arange(math.floor(lo[0] / cell), math.ceil(hi[0] / cell) + 1) * cell
+        ys = np.arange(math.floor(lo[1] / cell), math.ceil(hi[1] / cell) + 1) * cell
+        segs = [((x, ys[0], 0.0), (x, ys[-1], 0.0)) for x in xs]
+        segs += [((xs[0], y, 0.0), (xs[-1], y, 0.0)) for y in ys]
+        pts = np.array(segs, dtype=np.float32).reshape(-1, 3).T  # (3, 2 * n_lines)
+        return mg.LineSegments(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=0xA9AEB6))
+
     def camera_position(self) -> list[float]:
         """Position of meshcat's camera in its ``/Cameras/default/rotated`` frame (y up)."""
         sc = self.scene
@@ -815,8 +849,12 @@ class _SceneCommands:
         shift = _translation(-sc.center)
         vis["/Background"].set_property("top_color", [0.97, 0.97, 0.98])
         vis["/Background"].set_property("bottom_color", [0.78, 0.81, 0.86])
-        vis["/Grid"].set_transform(_translation([0.0, 0.0, -sc.center[2]]))
-        vis["/Axes"].set_transform(shift)
+        # meshcat's 20 m grid is replaced by one sized to the scene (and its lines do not
+        # cross the camera plane, which headless software rendering drops)
+        vis["/Grid"].set_property("visible", False)
+        # meshcat's axes are 0.5 m long: scale them to the arm, at the arms' common origin
+        vis["/Axes"].set_transform(shift @ np.diag([0.6 * sc.reach] * 3 + [1.0]))
+        vis["ground"].set_object(self.ground_grid())
         vis["/Cameras/default/rotated/<object>"].set_property("position", self.camera_position())
         vis.set_transform(shift)  # /meshcat: everything drawn below is centred in view
 
@@ -831,7 +869,7 @@ class _SceneCommands:
                     mg.PointsGeometry((sc.ghost.tool + off).T.astype(np.float32)),
                     mg.LineBasicMaterial(color=REFERENCE_COLOR, linewidth=1)))
             if sc.labels[i]:
-                size = max(min(sc.spacing, 1.2 * sc.reach), 0.3 * sc.reach)
+                size = 0.8 * min(sc.spacing, sc.reach)
                 z = float(max(a.points[:, 2].max() for a in sc.arms)) + 0.1 * sc.reach
                 node = vis[f"labels/track{i}"]
                 node.set_object(_text_label(sc.labels[i], size,
@@ -844,10 +882,19 @@ class _SceneCommands:
 # --------------------------------------------------------------------------- meshcat server
 
 
+def _import_meshcat() -> Any:
+    """Import meshcat (lazily: it pulls in IPython), without the DeprecationWarning its
+    server module raises on import with pyzmq >= 17."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.servers.zmqserver  # noqa: F401
+    return meshcat
+
+
 def _start_visualizer() -> Any:
     """``meshcat.Visualizer()`` (which starts a server process), its URL printout logged."""
-    import meshcat
-
+    meshcat = _import_meshcat()
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         vis = meshcat.Visualizer()

@@ -1,0 +1,193 @@
+"""The 3-D scene opened in a real headless Chromium (Debian's ``chromium`` + Playwright).
+
+Checked: no console error, no request other than the page itself (file:, data:, blob:),
+the WebGL canvas shows the arms and changes with the animation time, and the animation
+lasts as long as the run. Screenshots go to ``test-artifacts/`` at the repository root.
+
+Skipped (with the reason) when /usr/bin/chromium or playwright is missing; CI installs both
+(``scripts/install_browser.sh`` and the ``test`` extra). Never run ``playwright install``.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from arm3dof.robot import load_robot
+from arm3dof.viz.scene import SceneTrack, write_scene_html
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = Path("/usr/bin/chromium")
+#: Flags for a headless Chromium with no GPU, no network chatter and a software WebGL
+#: (SwiftShader through ANGLE; recent Chromium wants --enable-unsafe-swiftshader for it).
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+VIEWPORT = {"width": 960, "height": 600}
+LOCAL_SCHEMES = ("file:", "data:", "blob:")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} is missing (run scripts/install_browser.sh)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.skip("playwright is not installed (pip install playwright; no browser download)")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_FLAGS,
+                               headless=True)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+@pytest.fixture(scope="module")
+def artifacts() -> Path:
+    ARTIFACTS.mkdir(exist_ok=True)
+    return ARTIFACTS
+
+
+class OpenScene:
+    """A scene file opened in a fresh page, with its console and network recorded."""
+
+    def __init__(self, browser: Any, path: Path) -> None:
+        self.errors: list[str] = []
+        self.requests: list[str] = []
+        self.page = browser.new_page(viewport=VIEWPORT)
+        self.page.on("console", lambda m: m.type == "error" and self.errors.append(m.text))
+        self.page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
+        self.page.on("requestfailed", lambda r: self.errors.append(f"failed: {r.url[:100]}"))
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.goto(path.resolve().as_uri())
+        self.page.wait_for_function("window.arm3dofScene && window.arm3dofScene.ready === true",
+                                    timeout=60_000)
+
+    def eval(self, expr: str, arg: Any = None) -> Any:
+        return self.page.evaluate(expr, arg)
+
+    def show_time(self, t: float) -> None:
+        """Pause the animation at time t [s] from its start and render."""
+        self.eval("(t) => { const a = viewer.animator; a.pause(); a.seek(t);"
+                  " a.display_progress(t); viewer.render(); }", t)
+        self.eval("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+    def screenshot(self, path: Path) -> np.ndarray:
+        from PIL import Image
+
+        png = self.page.screenshot(path=str(path))
+        return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+    def set_arms_visible(self, visible: bool) -> None:
+        self.eval("(v) => { viewer.scene_tree.find(['meshcat', 'arms']).object.visible = v;"
+                  " viewer.render(); }", visible)
+        self.eval("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+
+    def check_offline_and_clean(self, path: Path) -> None:
+        assert self.errors == [], self.errors
+        foreign = [u for u in self.requests if not u.startswith(LOCAL_SCHEMES)]
+        assert foreign == [], foreign
+        files = [u for u in self.requests if u.startswith("file:")]
+        assert files == [path.resolve().as_uri()], files  # the page itself, nothing else
+
+    def close(self) -> None:
+        self.page.close()
+
+
+def changed(a: np.ndarray, b: np.ndarray) -> float:
+    """Fraction of pixels that differ visibly between two screenshots."""
+    return float(np.mean(np.abs(a - b).max(axis=2) > 24))
+
+
+def synthetic(n: int, h: float, q0: np.ndarray, q1: np.ndarray):
+    t = np.arange(n) * h
+    return t, q0 + np.linspace(0.0, 1.0, n)[:, None] * (q1 - q0)
+
+
+def test_thesis_arm_scene_renders_and_animates(browser, artifacts, tmp_path):
+    robot = load_robot("arm3dof")
+    t, q = synthetic(1001, 0.01, np.array([5.0, 1.0, 1.0]), np.array([6.0, 2.0, 3.0]))
+    tracks = [SceneTrack("PID", q), SceneTrack("SMC", 0.97 * q), SceneTrack("STSMC", 1.02 * q)]
+    path = write_scene_html(tmp_path / "scene.html", robot, t, tracks,
+                            q_ref=np.tile([6.0, 2.0, 3.0], (t.size, 1)), title="step")
+    page = OpenScene(browser, path)
+    try:
+        # it plays on its own, in real time
+        assert page.eval("viewer.animator.playing || viewer.animator.time > 0")
+        # the animation lasts as long as the run: meshcat's animator and the clip's keys
+        info = page.eval("""() => {
+            const a = viewer.animator, clip = a.actions[0].getClip(), times = clip.tracks[0].times;
+            return {duration: a.duration, clip: clip.duration, n_actions: a.actions.length,
+                    first: times[0], last: times[times.length - 1], n_keys: times.length,
+                    t0: window.arm3dofScene.t0, t1: window.arm3dofScene.t1};
+        }""")
+        assert info["duration"] == pytest.approx(t[-1] - t[0], abs=1e-4)
+        assert info["clip"] == pytest.approx(10.0, abs=1e-4)
+        assert info["first"] == 0.0 and info["last"] == pytest.approx(10.0, abs=1e-4)
+        assert info["n_keys"] == 301 and info["n_actions"] == 1
+        assert (info["t0"], info["t1"]) == (0.0, 10.0)
+
+        page.show_time(0.0)
+        start = page.screenshot(artifacts / "scene_arm3dof_t0.png")
+        page.show_time(10.0)
+        end = page.screenshot(artifacts / "scene_arm3dof_t10.png")
+        # the arm in the browser is where Pinocchio puts it at the end of the run
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, tracks[1].q[-1])
+        js = page.eval("() => viewer.scene.getObjectByName('a1_j3').position.toArray()")
+        assert np.allclose(js, data.oMi[3].translation, atol=1e-4)
+        page.set_arms_visible(False)
+        empty = page.screenshot(artifacts / "scene_arm3dof_no_arms.png")
+
+        assert changed(end, empty) > 0.01  # the arms are drawn: the canvas is not blank
+        assert changed(start, end) > 0.005  # and they move
+        assert np.unique(end.reshape(-1, 3), axis=0).shape[0] > 50  # shaded, not flat
+        assert "t = 10.00 s" in page.eval("document.getElementById('arm3dof-time').textContent")
+        page.check_offline_and_clean(path)
+    finally:
+        page.close()
+
+
+def test_mesh_robot_scene_renders(browser, artifacts, tmp_path):
+    robot = load_robot("ur5")  # Collada meshes
+    q0 = np.zeros(robot.nq)
+    q1 = np.array([1.0, -1.2, 1.5, -0.5, 0.8, 0.3])
+    t, q = synthetic(51, 0.01, q0, q1)
+    path = write_scene_html(tmp_path / "ur5.html", robot, t, [SceneTrack("UR5", q)],
+                            q_ref=np.tile(q1, (t.size, 1)), fps=30.0)
+    page = OpenScene(browser, path)
+    try:
+        assert page.eval("viewer.animator.duration") == pytest.approx(0.5, abs=1e-4)
+        n_meshes = page.eval("() => { let n = 0; viewer.scene.traverse(o => {"
+                             " if (o.isMesh && o.geometry.attributes.position &&"
+                             " o.geometry.attributes.position.count > 100) n++; }); return n; }")
+        assert n_meshes >= 2 * 7  # the arm and its ghost, 7 Collada meshes each
+        page.show_time(0.0)
+        start = page.screenshot(artifacts / "scene_ur5_t0.png")
+        page.show_time(0.5)
+        end = page.screenshot(artifacts / "scene_ur5_t05.png")
+        page.set_arms_visible(False)
+        empty = page.screenshot(artifacts / "scene_ur5_no_arms.png")
+        assert changed(end, empty) > 0.01
+        assert changed(start, end) > 0.003
+        page.check_offline_and_clean(path)
+    finally:
+        page.close()
