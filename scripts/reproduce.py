@@ -285,12 +285,10 @@ def main() -> int:
     var_res = {(s, n): (R[n] if s == "A" else run(n, step, s)) for s in SCHEMES for n in CTRLS}
     var_m = {k: metrics(k[1], r) for k, r in var_res.items()}
     # sanity: the closed-form plant evaluated per stage equals Pinocchio
-    chk = run("stsmc", step, "B")  # differs from A only by the held friction
     chk_a = simulate(AppendixPlant(step.friction), build_controller(
         "stsmc", DYN, load_gains("thesis", "stsmc")), step.reference, np.array(step.q0),
         duration=step.duration, h=step.h, friction=None, joint_names=JOINTS, **NUMPY_BACKEND)
     dev_analytic = float(np.nanmax(np.abs(chk_a.q - R["stsmc"].q)))
-    del chk
 
     # h x substeps for STSMC (scheme A), and h for scheme D
     hs, subs = (0.01, 0.005, 0.001), (1, 4, 10)
@@ -471,8 +469,9 @@ def main() -> int:
     sub_spread = max(abs(sweep[(h, n_sub)].step[0].overshoot - sweep[(h, 1)].step[0].overshoot)
                      for h in hs for n_sub in subs)
     os2 = [sweep[(h, n_sub)].step[1].overshoot for h in hs for n_sub in subs]
-    add(f"- **Why STSMC depends on h:** the step takes θ2 through π/2, where the arm stands "
-        f"over the base axis and the joint-1 inertia m11 falls from {f(m11_q0, 3)} to "
+    add(f"- **Why STSMC depends on h:** the step takes θ2 through π/2, where link 2 is "
+        f"vertical, the tool point passes close to the joint-1 axis and the joint-1 inertia "
+        f"m11 falls from {f(m11_q0, 3)} to "
         f"{f(ist['min_m11'], 4)} kg·m² (t = {f(ist['t_min'], 2)} s). STSMC's joint 1 "
         f"comes within 2 % of its target just then (t = {f(ist['t_cross'], 2)} s, "
         f"θ̇1 = {f(ist['v_cross'], 1)} rad/s, m11 = {f(ist['m11_cross'], 4)} kg·m²), and a "
@@ -497,7 +496,8 @@ def main() -> int:
         f"STSMC); {LABEL[worst]} is pushed furthest. The deflections match the static balance "
         f"of each law's proportional part against the pulse ({f(static['pid'], 2)} / "
         f"{f(static['smc'], 2)} / {f(static['stsmc'], 2)} rad); STSMC's integral gain "
-        f"k21 = {g_t['k2'][0]:g} is too small to help within 0.5 s (section 7).")
+        f"k21 = {g_t['k2'][0]:g} is too small to help within {pulse.end - pulse.start:g} s "
+        f"(section 7).")
     add(f"- **Erratum G** (printed gravity vector): when plant and controller share it, it "
         f"changes no step figure by more than {f(max(v[0] for v in g_shift.values()), 2)} "
         f"(s or pp) in the package's scheme and nothing at all in the appendix scheme, where "
@@ -512,13 +512,15 @@ def main() -> int:
         "switching tanh(s/0.6) (STSMC) and tanh(s/0.9) (SMC), the thesis's law (no −M c∘ė "
         "term). Metrics follow MATLAB `stepinfo` (10–90 % rise, 2 % settling band, "
         "interpolated between samples, step from θ(0)). The gains are continuous-time "
-        "quantities (the integrals use h), so varying h keeps their meaning.\n")
+        "quantities (the integrals use h), so varying h keeps their meaning. Runs use "
+        "`arm3dof.simulate` with its NumPy RK4 loop and the same controllers, gains and "
+        "metrics as `arm3dof.run_experiment`.\n")
 
     # --- 2. step table
     add("## 2. Step response against Tables 5.3–5.15\n")
-    add(f"Package default simulation (scheme A). Thesis values from `arm3dof.thesis."
-        f"THESIS_STEP` (Table 5.4's STSMC undershoot 3.7580 % is taken as the text's "
-        f"0.3758 %). Δ = ours − thesis.\n")
+    add("Package default simulation (scheme A). Thesis values from `arm3dof.thesis."
+        "THESIS_STEP` (Table 5.4's STSMC undershoot 3.7580 % is taken as the text's "
+        "0.3758 %). Δ = ours − thesis.\n")
     rows = []
     for n in CTRLS:
         for j in range(3):
@@ -530,10 +532,8 @@ def main() -> int:
                 row += [f(ours[i], d), f(th[i], d), fd(ours[i] - th[i], d)]
             rows.append(row)
     head = ["controller", "joint"]
-    for lab in ("rise [s]", "settling [s]", "overshoot [%]", "undershoot [%]"):
-        w = lab.split(" ")[0]
+    for lab in FIGS:
         head += [lab, "thesis", "Δ"]
-        del w
     add(table(head, rows, left=2) + "\n")
     add(f"![step positions]({figs['step_pos']})\n")
     add(f"![step torques]({figs['step_tau']})\n")
@@ -541,10 +541,12 @@ def main() -> int:
 
     pid_j3 = M["pid"].step[2].overshoot
     pid_j3_d = var_m[("D", "pid")].step[2].overshoot
-    add(f"The thesis's PID joint-3 overshoot (1.9405 %) is {f(1.9405 / pid_j3_d, 3)} × ours "
+    th_j3 = THESIS_STEP["pid"][2][2]
+    dq3 = abs(step.reference.targets[0][2] - step.q0[2])
+    add(f"The thesis's PID joint-3 overshoot ({th_j3} %) is {f(th_j3 / pid_j3_d, 3)} × ours "
         f"in scheme D ({f(pid_j3_d, 4)} %; {f(pid_j3, 4)} % in scheme A), while the rise and "
         f"settling times of that joint match: consistent with the overshoot of that joint "
-        f"having been divided by 1 rad instead of by its 2 rad step (an inference; the "
+        f"having been divided by 1 rad instead of by its {dq3:g} rad step (an inference; the "
         f"thesis does not say how it computed it).\n")
 
     # --- 3. schemes
@@ -646,8 +648,9 @@ def main() -> int:
               left=2) + "\n")
     add(f"![STSMC against h]({figs['h']})\n")
     ip, i_s = inertia[("pid", 0.01)], inertia[("smc", 0.01)]
-    add(f"m11 = m2 (l2 C2)² + m3 (l2 C2 + l3 C23)² (point masses) vanishes when the arm "
-        f"stands over the base axis; every run takes θ2 from 1 to 2 rad through π/2. "
+    add(f"m11 = m2 (l2 C2)² + m3 (l2 C2 + l3 C23)² (point masses) vanishes when link 2 is "
+        f"vertical and the tool point is on the joint-1 axis; every run takes θ2 from 1 to "
+        f"2 rad through π/2. "
         f"STSMC's joint 1 nears its target at {f(ist['v_cross'], 1)} rad/s while m11 is "
         f"{f(ist['m11_cross'], 4)} kg·m² ({f(m11_q0 / ist['m11_cross'], 0)}× less than at "
         f"the start); the torque, held for h, then over-corrects and the joint rings until "
@@ -693,8 +696,8 @@ def main() -> int:
         max(abs(x - y) for x, y in zip(step4(g_cases_d[n].step[j]),
                                        step4(var_m[("D", n)].step[j]), strict=True)) < 1e-9
         for n in CTRLS for j in range(3))
-    add(f"Shared by plant and controller, the printed G acts only through its variation "
-        f"inside a control step (scheme A). Largest change of a step figure: "
+    add("Shared by plant and controller, the printed G acts only through its variation "
+        "inside a control step (scheme A). Largest change of a step figure: "
         + "; ".join(f"{LABEL[n]} {g_shift[n][1]} of joint {g_shift[n][2]} by "
                     f"{f(g_shift[n][0], 3)} {g_shift[n][3]}" for n in CTRLS)
         + f". In the appendix "
@@ -789,7 +792,7 @@ def main() -> int:
     add(f"The thesis shows only STSMC under disturbance (Figs 5.53–5.61) and reports no "
         f"numbers. Here joint 1 is pushed furthest under {LABEL[worst]} and recovers last "
         f"under {LABEL[slowest]}. The peak deflections follow the static balance column: "
-        f"within the 0.5 s pulse, the integral terms (Ki = {g_p['ki']:g}, "
+        f"within the {pulse.end - pulse.start:g} s pulse, the integral terms (Ki = {g_p['ki']:g}, "
         f"k21 = {g_t['k2'][0]:g}) contribute little, and STSMC's k1∘|s|^½ grows only with "
         f"the square root of the surface.\n")
 
@@ -808,8 +811,14 @@ def main() -> int:
         rows.append([LABEL[n], "1st (0 s)"] + [cell(x) for x in s1])
         rows.append(["", "2nd (5 s)"] + [cell(x) for x in s2])
     add(table(["controller", "step", "joint 1", "joint 2", "joint 3"], rows, left=2) + "\n")
-    add("The second step is smaller (1, 0.5, 0.5 rad) and starts from another configuration "
-        "(θ2 = 2 → 2.5 rad does not cross π/2), so it is not a repeat of the first.\n")
+    t1, t2 = np.array(setp.reference.targets[0]), np.array(setp.reference.targets[1])
+    m11s = [float(an.mass_matrix(q)[0, 0, 0]) for q in (np.array(setp.q0), t1, t2)]
+    add(f"The second step ({', '.join(f'{x:g}' for x in t2 - t1)} rad) starts from another "
+        f"configuration and θ2 = {t1[1]:g} → {t2[1]:g} rad does not pass π/2. Joint 1's "
+        f"inertia m11 is {f(m11s[1], 3)} kg·m² at the first target and {f(m11s[2], 3)} at "
+        f"the second (θ(0): {f(m11s[0], 3)}); the larger joint-1 overshoot of all three "
+        f"controllers on the second step is consistent with the same gains acting on a "
+        f"heavier joint.\n")
     add(f"![set-point]({figs['setp']})\n")
 
     # --- 9. tracking

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from arm3dof import PID, SMC, STSMC, load_gains, load_robot, load_scenario
+from arm3dof import PID, SMC, STSMC, load_gains, load_robot, load_scenario, native
 from arm3dof.controllers import OpenLoop
 from arm3dof.dynamics import Dynamics
 from arm3dof.exceptions import ConfigError, Diverged
@@ -21,6 +21,10 @@ from arm3dof.simulate import SimResult, simulate, time_grid
 from arm3dof.tuning import default_bounds
 
 CLASSES = {"pid": PID, "smc": SMC, "stsmc": STSMC}
+# the plant integrations: NumPy always; the native RK4 step if it is already compiled (it is
+# never compiled by these tests)
+BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
+    not native.is_built(), reason="the native plant step is not compiled"))]
 # a PID whose derivative gain makes RK4 at h = 0.01 s blow up within a few periods
 DIVERGING_KD = 2000.0
 
@@ -270,10 +274,11 @@ def test_slow_speed_limit_counts_as_divergence(dyn, step):
         sim(dyn, thesis(dyn, "smc"), step, max_speed=0.5)
 
 
-def test_batch_marks_diverged_runs_and_the_others_carry_on(dyn, step):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_batch_marks_diverged_runs_and_the_others_carry_on(dyn, step, backend):
     g = load_gains("thesis", "pid")
     kd = np.array([[g["kd"]], [DIVERGING_KD], [2 * g["kd"]], [DIVERGING_KD / 4]])
-    res = sim(dyn, PID(dyn, {"kp": g["kp"], "ki": g["ki"], "kd": kd}), step)
+    res = sim(dyn, PID(dyn, {"kp": g["kp"], "ki": g["ki"], "kd": kd}), step, backend=backend)
     assert res.batch == 4
     np.testing.assert_array_equal(res.diverged, [False, True, False, True])
     for b in (1, 3):
@@ -285,11 +290,11 @@ def test_batch_marks_diverged_runs_and_the_others_carry_on(dyn, step):
             assert np.all(np.isfinite(arr[:k])), name
             assert np.all(np.isnan(arr[k:])), name
         with pytest.raises(Diverged) as info:  # alone, it raises at the same time
-            sim(dyn, pid_kd(dyn, float(kd[b, 0])), step)
+            sim(dyn, pid_kd(dyn, float(kd[b, 0])), step, backend=backend)
         assert info.value.time == res.diverged_at[b]
     for b in (0, 2):
         assert np.isnan(res.diverged_at[b])
-        alone = sim(dyn, pid_kd(dyn, float(kd[b, 0])), step)
+        alone = sim(dyn, pid_kd(dyn, float(kd[b, 0])), step, backend=backend)
         for name in ("q", "v", "u", "e"):
             np.testing.assert_array_equal(getattr(res, name)[b], getattr(alone, name)[0])
         single = res.run(b)
@@ -306,8 +311,9 @@ def test_batch_divergence_can_raise_naming_the_runs(dyn, step):
     assert info.value.runs == [1, 2]
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(CLASSES))
-def test_batch_equals_runs_alone(dyn, name):
+def test_batch_equals_runs_alone(dyn, name, backend):
     """Per-row gains and per-row initial states: each row is bit-identical to its run alone."""
     sc = load_scenario("disturbance").with_options(duration=2.0)
     cls = CLASSES[name]
@@ -316,14 +322,28 @@ def test_batch_equals_runs_alone(dyn, name):
     gains = {g: v * scale for g, v in base.items()}
     q0 = np.array(sc.q0) + np.array([[0.0, 0.0, 0.0], [0.1, -0.1, 0.2], [-0.2, 0.1, 0.0]])
     res = simulate(dyn, cls(dyn, gains), sc.reference, q0, duration=sc.duration,
-                   friction=sc.friction, disturbance=sc.disturbance)
+                   friction=sc.friction, disturbance=sc.disturbance, backend=backend)
     assert res.batch == 3 and not res.diverged.any()
     for b in range(3):
         alone = simulate(dyn, cls(dyn, {g: v[b] for g, v in gains.items()}), sc.reference,
                          q0[b], duration=sc.duration, friction=sc.friction,
-                         disturbance=sc.disturbance)
+                         disturbance=sc.disturbance, backend=backend)
         for attr in ("q", "v", "u"):
             np.testing.assert_array_equal(getattr(res, attr)[b], getattr(alone, attr)[0])
+
+
+@pytest.mark.skipif(not native.is_built(), reason="the native plant step is not compiled")
+@pytest.mark.parametrize("name", sorted(CLASSES))
+def test_native_and_numpy_plants_agree(dyn, name):
+    sc = load_scenario("disturbance")
+    runs = [sim(dyn, thesis(dyn, name), sc, substeps=2, backend=b) for b in ("numpy", "native")]
+    np.testing.assert_allclose(runs[1].q, runs[0].q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs[1].u, runs[0].u, rtol=1e-9, atol=1e-8)
+
+
+def test_unknown_backend_is_a_config_error(dyn, step):
+    with pytest.raises(ConfigError, match="backend"):
+        sim(dyn, thesis(dyn, "pid"), step, duration=0.1, backend="cuda")
 
 
 # -- property: within the PSO bounds, finite or a clean divergence, nothing else ----------

@@ -10,7 +10,7 @@ import logging
 import numpy as np
 import pytest
 
-from arm3dof import load_robot, load_scenario
+from arm3dof import load_robot, load_scenario, native
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError
 from arm3dof.scenarios import load_gains
@@ -26,6 +26,8 @@ from arm3dof.tuning import (
 )
 
 W = {"pid": 0.1, "smc": 0.05, "stsmc": 0.05}
+BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
+    not native.is_built(), reason="the native plant step is not compiled"))]
 
 
 @pytest.fixture(scope="module")
@@ -116,12 +118,13 @@ def test_bounds_must_fit_the_controller(robot, short):
 
 
 # -- the objective ------------------------------------------------------------------------
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", ["pid", "smc", "stsmc"])
-def test_swarm_batch_costs_equal_each_particle_alone(robot, short, name):
+def test_swarm_batch_costs_equal_each_particle_alone(robot, short, name, backend):
     """One batched simulation of the swarm == one simulation per particle, bit for bit."""
     lower, upper = default_bounds(name, 3)
     x = lower + (upper - lower) * np.random.default_rng(11).random((12, lower.size))
-    obj = objective(robot, short, name)
+    obj = Objective(robot, short, name, W[name], backend=backend)
     batch = obj(x)
     assert batch.shape == (12,)
     alone = np.array([obj(row[None])[0] for row in x])
@@ -249,10 +252,6 @@ def test_root_logger_gains_no_handler_and_keeps_its_level(robot, short):
     assert root.level == level
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: building pyswarms' GlobalBestPSO runs "
-                   "logging.config.dictConfig, which removes (and closes) the root logger's "
-                   "handlers; tuning._contained_pyswarms removes the new ones but never puts "
-                   "the old ones back")
 def test_root_logger_handlers_are_unchanged(robot, short):
     root = logging.getLogger()
     stream = io.StringIO()
@@ -266,6 +265,33 @@ def test_root_logger_handlers_are_unchanged(robot, short):
         assert "still here" in stream.getvalue()
     finally:
         root.removeHandler(mine)
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: building pyswarms' GlobalBestPSO runs "
+                   "logging.config.dictConfig, which closes every existing handler; "
+                   "_contained_pyswarms puts the root's handlers back but a FileHandler "
+                   "opened with mode='w' stays closed and drops every later record")
+def test_file_handlers_keep_writing_after_tune(robot, short, tmp_path):
+    root, named = logging.getLogger(), logging.getLogger("arm3dof.test.user")
+    to_root = logging.FileHandler(tmp_path / "root.log", mode="w")
+    to_named = logging.FileHandler(tmp_path / "named.log", mode="w")
+    root.addHandler(to_root)
+    named.addHandler(to_named)
+    named.propagate = False
+    try:
+        tune(objective(robot, short), config(iters=1))
+        root.warning("root after tune")
+        named.warning("named after tune")
+        for h in (to_root, to_named):
+            h.flush()
+        assert "root after tune" in (tmp_path / "root.log").read_text()
+        assert "named after tune" in (tmp_path / "named.log").read_text()
+    finally:
+        root.removeHandler(to_root)
+        named.removeHandler(to_named)
+        named.propagate = True
+        to_root.close()
+        to_named.close()
 
 
 def test_tuned_gains_toml_round_trips_through_load_gains(robot, short, tmp_path):

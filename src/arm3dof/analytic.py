@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "THESIS_ARM",
     "ArmParams",
     "coriolis_matrix",
     "forward_dynamics",
@@ -73,6 +74,10 @@ class ArmParams:
         return self.m3 * self.r3**2 + self.i3
 
 
+#: Table 3.2's arm with the point-mass model.
+THESIS_ARM = ArmParams()
+
+
 def _batch(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     x = x[None, :] if x.ndim == 1 else x
@@ -81,7 +86,7 @@ def _batch(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def mass_matrix(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def mass_matrix(q: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """Inertia matrix ``M(q)`` [kg·m²], shape (B, 3, 3)."""
     q = _batch(q)
     c2, c3, c23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
@@ -94,7 +99,7 @@ def mass_matrix(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
     return m
 
 
-def coriolis_matrix(q: np.ndarray, v: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def coriolis_matrix(q: np.ndarray, v: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """Christoffel Coriolis/centripetal matrix ``C(q, v)`` [N·m·s], shape (B, 3, 3).
 
     For the point-mass parameters this is the appendix code's matrix of SPEC §2.
@@ -120,7 +125,7 @@ def coriolis_matrix(q: np.ndarray, v: np.ndarray, p: ArmParams = ArmParams()) ->
     return c
 
 
-def gravity(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def gravity(q: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """Gravity torque ``G(q)`` [N·m], the gradient of the potential energy, shape (B, 3).
 
     ``PE = m2 g (l1 + r2 S2) + m3 g (l1 + l2 S2 + r3 S23)``.
@@ -133,7 +138,7 @@ def gravity(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
     return out
 
 
-def thesis_gravity_as_printed(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def thesis_gravity_as_printed(q: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """The thesis's (3.57) / appendix ``G``, kept for comparison only (erratum SPEC §7.2).
 
     ``G = [0, −m3 g l3 S23 − (m2+m3) g l2 S2, −m3 g l3 S23]``: not the gradient of the
@@ -148,7 +153,7 @@ def thesis_gravity_as_printed(q: np.ndarray, p: ArmParams = ArmParams()) -> np.n
 
 
 def forward_dynamics(
-    q: np.ndarray, v: np.ndarray, tau: np.ndarray, p: ArmParams = ArmParams()
+    q: np.ndarray, v: np.ndarray, tau: np.ndarray, p: ArmParams = THESIS_ARM
 ) -> np.ndarray:
     """``a = M⁻¹ (tau − C v − G)`` [rad/s²], shape (B, 3)."""
     q, v, tau = _batch(q), _batch(v), _batch(tau)

@@ -10,13 +10,13 @@ import argparse
 import logging
 import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
 from .exceptions import Arm3dofError, ConfigError
+from .outputs import make_dir
 
 __all__ = ["get_parser", "main"]
 
@@ -51,7 +51,9 @@ def _out_dir(args: argparse.Namespace, stem: str) -> Path:
     """The output directory: ``--out`` or a fresh ``runs/<stem>-<time>``; refuse to clobber."""
     if args.out is not None:
         out = Path(args.out)
-        if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.force:
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"--out {out} is a file, not a directory")
+        if out.exists() and any(out.iterdir()) and not args.force:
             raise ConfigError(f"output directory {out} exists and is not empty; use --force")
         return out
     base = Path("runs") / f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -68,7 +70,7 @@ class _Staging:
     def __init__(self, final: Path) -> None:
         self.final = final
         final.parent.mkdir(parents=True, exist_ok=True)
-        self.dir = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+        self.dir = make_dir(final)
 
     def commit(self) -> Path:
         if self.final.exists():
@@ -175,7 +177,7 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     out = _out_dir(args, stem)
     stage = _Staging(out)
     try:
-        write_outputs(exp, stage.dir, command=["arm3dof", *sys.argv[1:]])
+        write_outputs(exp, stage.dir, command=["arm3dof", *args.argv])
         figures = _write_figures(exp, stage.dir)
         scene = _write_scene(args, exp, stage.dir)
         out = stage.commit()
@@ -194,6 +196,15 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
         print()
         print("beside the thesis (Tables 5.3–5.15):")
         print(thesis_comparison(exp))
+    elif robot.is_thesis_arm() and sc.name == "step":
+        from .thesis import THESIS_STEP
+
+        for name in exp.metrics:
+            if name in THESIS_STEP:
+                settle = " / ".join(f"{row[1]:.4f}" for row in THESIS_STEP[name])
+                print(f"the thesis reports for {name.upper()}: settling {settle} s "
+                      f"(`arm3dof compare step` sets all figures side by side; "
+                      f"docs/reproduction.md explains the differences)")
     print()
     print(f"wrote {out}/")
     names = ["trajectory.csv", "metrics.json", "manifest.json", *[p.name for p in figures]]
@@ -314,7 +325,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print(metrics_table(thesis))
     atomic_write_json(out / "metrics.json", rows)
     atomic_write_json(out / "manifest.json", {
-        "command": ["arm3dof", *sys.argv[1:]], "config": {
+        "command": ["arm3dof", *args.argv], "config": {
             **{k: v for k, v in vars(config).items()}, "lower": list(config.lower),
             "upper": list(config.upper)},
         "robot": robot.name, "scenario": scenario.data, "elapsed_s": elapsed,
@@ -445,7 +456,9 @@ def get_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse ``argv``, run the command, map errors to exit codes."""
     parser = get_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from .analytic import ArmParams
+from .analytic import THESIS_ARM, ArmParams
 from .exceptions import UnreachablePoint
 
 __all__ = ["dh_transform", "forward_kinematics", "inverse_kinematics", "tool_transform"]
@@ -31,7 +31,7 @@ def dh_transform(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     )
 
 
-def tool_transform(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def tool_transform(q: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """Base-to-tool transform ``T = A1 A2 A3`` from the DH table, shape (4, 4).
 
     The DH frames put θ2, θ3 about the DH z-axes; the tool point is the origin of frame 3.
@@ -43,7 +43,7 @@ def tool_transform(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
     return a1 @ a2 @ a3
 
 
-def forward_kinematics(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
+def forward_kinematics(q: np.ndarray, p: ArmParams = THESIS_ARM) -> np.ndarray:
     """Tool-point position (3.22) [m], batched: q (B, 3) or (3,) -> (B, 3) or (3,)."""
     q = np.asarray(q, dtype=float)
     one = q.ndim == 1
@@ -63,7 +63,7 @@ def forward_kinematics(q: np.ndarray, p: ArmParams = ArmParams()) -> np.ndarray:
 def inverse_kinematics(
     point: np.ndarray,
     elbow: Literal["up", "down"] = "up",
-    p: ArmParams = ArmParams(),
+    p: ArmParams = THESIS_ARM,
 ) -> np.ndarray:
     """Joint angles [rad] that put the tool point at ``point`` [m] (3.24–3.32).
 

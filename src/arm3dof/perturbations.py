@@ -60,7 +60,9 @@ class Friction:
         """The same law with both coefficients multiplied by ``factor``."""
 
         def scale(x: float | tuple[float, ...]) -> float | tuple[float, ...]:
-            return float(x) * factor if np.ndim(x) == 0 else tuple(float(c) * factor for c in x)  # type: ignore[union-attr]
+            if isinstance(x, tuple):
+                return tuple(float(c) * factor for c in x)
+            return float(x) * factor
 
         return replace(self, viscous=scale(self.viscous), coulomb=scale(self.coulomb))
 

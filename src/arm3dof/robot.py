@@ -168,14 +168,16 @@ def _erd_robots_dir() -> Path | None:
     roots = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"], sys.prefix]
     roots += list(site.getsitepackages()) + [site.getusersitepackages()]
     for root in roots:
-        for sub in ("cmeel.prefix/share/example-robot-data/robots", "share/example-robot-data/robots"):
+        for sub in ("cmeel.prefix/share/example-robot-data/robots",
+                    "share/example-robot-data/robots"):
             cand = Path(root) / sub
             if cand.is_dir():
                 return cand
     try:  # older wheels ship a Python module that knows the path
         import example_robot_data  # type: ignore[import-not-found]
 
-        return Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / "robots"
+        base = example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")
+        return Path(base) / "robots"
     except Exception:  # noqa: BLE001 - any failure means "not installed"
         return None
 

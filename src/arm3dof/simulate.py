@@ -218,8 +218,8 @@ def simulate(
     diverged_k = np.full(batch, t.size, dtype=int)
 
     fr = friction if friction is not None and friction.active else None
-    fv = None if fr is None else np.asarray(fr.viscous, dtype=float)
-    fs = None if fr is None else np.asarray(fr.coulomb, dtype=float)
+    fv = np.zeros(n) if fr is None else np.asarray(fr.viscous, dtype=float)
+    fs = np.zeros(n) if fr is None else np.asarray(fr.coulomb, dtype=float)
     smooth = fr is not None and fr.law == "smooth"
     dt = h / substeps
     stage_c = (0.5 * dt, 0.5 * dt, dt)
@@ -232,7 +232,8 @@ def simulate(
     tau = np.empty((batch, n))
     fbuf = np.empty((batch, n))
     aba = plant.aba_kernel(batch)
-    native_step = _native_stepper(plant, backend, batch, fv, fs, smooth,
+    native_step = _native_stepper(plant, backend, batch, None if fr is None else fv,
+                                  None if fr is None else fs, smooth,
                                   fr.eps if fr is not None else 1.0)
     views = {id(st): (st[0].T, st[1].T) for st in (x, xs)}
     tau_t, acc_t = tau.T, k[1].T

@@ -208,6 +208,9 @@ def _contained_pyswarms() -> Iterator[None]:
                 if h not in handlers:
                     root.removeHandler(h)
                     h.close()
+            for h in handlers:  # dictConfig removed (and closed) the user's handlers
+                if h not in root.handlers:
+                    root.addHandler(h)
             root.setLevel(level)
 
 

@@ -6,4 +6,13 @@ from .pid import PID
 from .smc import SMC
 from .stsmc import STSMC
 
-__all__ = ["CONTROLLERS", "PID", "OpenLoop", "SMC", "STSMC", "Controller", "get_controller", "switch"]
+__all__ = [
+    "CONTROLLERS",
+    "PID",
+    "SMC",
+    "STSMC",
+    "Controller",
+    "OpenLoop",
+    "get_controller",
+    "switch",
+]

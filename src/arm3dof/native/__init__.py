@@ -213,8 +213,8 @@ class NativePlant:
         lib, handle = self._lib, self._handle
         threads = max(1, min(int(threads), self.threads))
         on = fv is not None
-        fv_a = np.ascontiguousarray(np.broadcast_to(fv if on else 0.0, (self.n,)), dtype=float)
-        fs_a = np.ascontiguousarray(np.broadcast_to(fs if on else 0.0, (self.n,)), dtype=float)
+        fv_a = np.array(np.broadcast_to(np.asarray(fv if on else 0.0, dtype=float), (self.n,)))
+        fs_a = np.array(np.broadcast_to(np.asarray(fs if on else 0.0, dtype=float), (self.n,)))
         fv_p, fs_p = _ptr(fv_a), _ptr(fs_a)
         keep = (fv_a, fs_a)
 

@@ -85,6 +85,19 @@ def _floats(x: Any, where: str, n: int | None = None) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
+def _joints(x: Any, where: str) -> tuple[int, ...]:
+    if not isinstance(x, list) or not all(isinstance(j, int) and not isinstance(j, bool)
+                                          for j in x):
+        raise ConfigError(f"{where} must be a list of 0-based joint indices, got {x!r}")
+    return tuple(x)
+
+
+def _integer(x: Any, where: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int):
+        raise ConfigError(f"{where} must be an integer, got {x!r}")
+    return x
+
+
 def _number(x: Any, where: str, positive: bool = True) -> float:
     if isinstance(x, bool) or not isinstance(x, int | float) or not np.isfinite(x):
         raise ConfigError(f"{where} must be a finite number, got {x!r}")
@@ -158,7 +171,7 @@ def _reference(table: Any, q0: tuple[float, ...]) -> Reference:
     if not isinstance(table, dict) or "kind" not in table:
         raise ConfigError(f"[reference] needs a kind: one of {sorted(_REFERENCE)}")
     kind = table["kind"]
-    if kind not in _REFERENCE:
+    if not isinstance(kind, str) or kind not in _REFERENCE:
         raise UnknownName("reference kind", str(kind), _REFERENCE)
     _keys(table, _REFERENCE[kind], f"[reference] of kind {kind!r}")
     if kind == "step":
@@ -191,7 +204,7 @@ def _disturbance(table: Any, seed: int) -> Disturbance:
             amplitude=_number(p.get("amplitude", 10.0), "pulse.amplitude", positive=False),
             start=_number(p.get("start", 2.0), "pulse.start", positive=False),
             end=_number(p.get("end", 2.5), "pulse.end", positive=False),
-            joints=tuple(int(j) for j in p.get("joints", [])),
+            joints=_joints(p.get("joints", []), "pulse.joints"),
             shape=p.get("shape", "rect"),
         ))
     noise = None
@@ -199,8 +212,8 @@ def _disturbance(table: Any, seed: int) -> Disturbance:
         nz = _keys(table["noise"], _SECTIONS["noise"], "[disturbance.noise]")
         noise = Noise(
             amplitude=_number(nz.get("amplitude", 0.1), "noise.amplitude", positive=False),
-            seed=int(nz.get("seed", seed)),
-            joints=tuple(int(j) for j in nz.get("joints", [])),
+            seed=_integer(nz.get("seed", seed), "noise.seed"),
+            joints=_joints(nz.get("joints", []), "noise.joints"),
             kind=nz.get("kind", "uniform"),
         )
     return Disturbance(tuple(out), noise)
@@ -287,9 +300,8 @@ def load_gains(spec: str | Path | None, controller: str) -> dict[str, Any]:
             raise ConfigError(f"gains: {spec!r} is neither a preset (thesis) nor an existing file")
     data = read_toml(path)
     if controller not in data:
-        raise ConfigError(
-            f"{path}: no [{controller}] table; it has {sorted(k for k in data if isinstance(data[k], dict))}"
-        )
+        tables = sorted(k for k in data if isinstance(data[k], dict))
+        raise ConfigError(f"{path}: no [{controller}] table; it has {tables}")
     table = data[controller]
     if not isinstance(table, dict):
         raise ConfigError(f"{path}: [{controller}] must be a table of gains")

@@ -17,10 +17,10 @@ Example:
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 import os
-import secrets
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from arm3dof.outputs import atomic_write_bytes
 from arm3dof.simulate import SimResult
 
 __all__ = [
@@ -520,21 +521,10 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
         The destination path.
     """
     dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     fmt = dest.suffix.lstrip(".").lower() or "png"
-    # A fresh name opened exclusively ("xb"), not mkstemp: mkstemp makes the file 0600,
-    # whereas this respects the umask like any ordinary write.
-    tmp = dest.with_name(f".{dest.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    fh = open(tmp, "xb")  # outside the try, so a name clash never unlinks a file not ours
-    try:
-        with fh:
-            fig.savefig(fh, format=fmt, dpi=dpi)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, dpi=dpi)
+    atomic_write_bytes(dest, buf.getvalue())
     logger.debug("wrote %s (%d bytes)", dest, dest.stat().st_size)
     return dest
 

@@ -54,7 +54,6 @@ import math
 import os
 import re
 import subprocess
-import tempfile
 import uuid as uuidlib
 import warnings
 from collections.abc import Iterator, Sequence
@@ -66,6 +65,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ConfigError
+from ..outputs import atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot import Robot
@@ -252,7 +252,7 @@ def write_scene_html(
     text = build_scene_html(
         robot, t, tracks, q_ref, fps, title, autoplay=autoplay, loop=loop, spacing=spacing
     )
-    _atomic_write_text(out, text)
+    atomic_write_text(out, text)
     logger.info("wrote 3-D scene %s (%.2f MB, %d track(s))", out, out.stat().st_size / 1e6,
                 len(tracks))
     return out
@@ -1072,21 +1072,3 @@ def _finish_html(raw: str, meta: dict[str, Any]) -> str:
                        external[:3])
         text = _EXTERNAL_RE.sub("", text)
     return text
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
