@@ -94,7 +94,7 @@ def main() -> None:
     args = ap.parse_args()
 
     robot, sc = load_robot("arm3dof"), load_scenario("step")
-    lo, hi = default_bounds("stsmc", 3)
+    lo, hi = default_bounds("stsmc", robot)
     cfg = TuneConfig("stsmc", "step", 50, 40, 0, tuple(lo), tuple(hi), 0.05)
     evals = cfg.swarm * cfg.iters * round(sc.duration / sc.h) * 4 * sc.substeps
 

@@ -22,7 +22,6 @@ Two plant variants are implemented locally (nothing in arm3dof is changed):
 from __future__ import annotations
 
 import inspect
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -865,9 +864,6 @@ def main() -> int:
 
     text = "\n".join(md).rstrip() + "\n"
     atomic_write_text(DOC, text)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(DOC, 0o666 & ~umask)  # mkstemp leaves 0600
     dt = time.perf_counter() - t_start
     print(f"wrote {DOC.relative_to(ROOT)} and {len(figs)} figures in {dt:.1f} s",
           file=sys.stderr)

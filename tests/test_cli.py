@@ -129,8 +129,6 @@ def test_run_manifest_records_the_configuration(run_dir):
     assert {"python", "numpy", "pinocchio"} <= set(man["versions"])
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: the manifest records sys.argv[1:], not the argv "
-                   "given to main(argv), so an in-process run records the caller's command")
 def test_run_manifest_records_the_command(run_dir):
     out, argv, code, _, _ = run_dir
     assert code == 0
@@ -210,14 +208,14 @@ def test_default_out_is_a_new_runs_directory(tmp_path, monkeypatch, no_figures):
     assert len(runs) == 2 and all(p.name.startswith("step-stsmc") for p in runs)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: --out naming an existing file with --force "
-                   "passes _out_dir and _Staging.commit raises NotADirectoryError (a traceback)")
 def test_out_that_is_a_file_is_refused_even_with_force(tmp_path, no_figures):
     out = tmp_path / "afile"
     out.write_text("x")
     code, _, err = cli(["run", "step", "--duration", "0.5", "--out", str(out), "--force"])
     assert code == 3
     one_clear_line(err, str(out))
+    assert out.read_text() == "x"
+    assert [p.name for p in tmp_path.iterdir()] == ["afile"]  # no staging left behind
 
 
 def test_out_that_is_a_file_is_refused(tmp_path, no_figures):
@@ -265,6 +263,20 @@ def test_usage_errors_exit_2_without_traceback(argv, words):
     assert "error:" in last
     for w in words:
         assert w in last, (w, last)
+
+
+SEED_BUG = ("BUG: a negative --seed reaches NumPy (PCG64 / RandomState) and escapes as a "
+            "ValueError traceback instead of exit 2 or 3")
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
+@pytest.mark.parametrize("argv", [["run", "disturbance"], ["tune", "pid", "--swarm", "4",
+                                                            "--iters", "1"]])
+def test_negative_seed_is_a_clear_error(tmp_path, no_figures, argv):
+    out = tmp_path / "o"
+    code, _, err = cli([*argv, "--seed", "-1", "--duration", "0.5", "--out", str(out)])
+    assert code in (2, 3)
+    assert "Traceback" not in err and "seed" in lines(err)[-1]
 
 
 def test_diverged_run_exits_4_naming_the_time(tmp_path):

@@ -247,19 +247,45 @@ def test_missing_initial_positions(tmp_path):
         load_scenario(write(tmp_path, text))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: non-numeric disturbance joints/seed and an "
-                   "unhashable reference kind escape as ValueError/TypeError, not ConfigError "
-                   "(a raw traceback from the CLI)")
-@pytest.mark.parametrize(("old", "new"), [
-    ("joints = [0, 2]", 'joints = ["a"]'),
-    ("joints = [0, 2]", "joints = 1"),
-    ("seed = 7", 'seed = "x"'),
-    ('kind = "step"', "kind = []"),
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ("joints = [0, 2]", 'joints = ["a"]', "pulse.joints"),
+    ("joints = [0, 2]", "joints = 1", "pulse.joints"),
+    ("joints = [0, 2]", "joints = [0.5]", "pulse.joints"),
+    ("joints = []", 'joints = "all"', "noise.joints"),
+    ("seed = 7", 'seed = "x"', "noise.seed"),
+    ("seed = 7", "seed = 1.5", "noise.seed"),
+    ('kind = "step"', "kind = []", "reference kind"),
 ])
-def test_non_numeric_values_are_config_errors(tmp_path, old, new):
+def test_non_numeric_values_are_config_errors_naming_the_key(tmp_path, old, new, words):
     assert old in FULL_TOML
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=words):
         load_scenario(write(tmp_path, FULL_TOML.replace(old, new, 1)))
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ('shape = "half-sine"', 'shape = "square"', "shape"),
+    ('kind = "gaussian"', 'kind = "pink"', "kind"),
+    ("joints = [0, 2]", "joints = [0, 3]", "joints"),
+])
+def test_bad_disturbance_values_fail_by_the_time_it_runs(tmp_path, robot, old, new, words):
+    with pytest.raises(ConfigError, match=words):
+        sc = load_scenario(write(tmp_path, FULL_TOML.replace(old, new, 1)))
+        run_experiment(robot, sc.with_options(duration=0.1), ["pid"])
+
+
+SEED_BUG = ("BUG: a negative noise seed loads, then NumPy's PCG64 raises a plain ValueError "
+            "('expected non-negative integer') in simulate")
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
+@pytest.mark.parametrize("how", ["file", "argument"])
+def test_negative_noise_seed_is_a_config_error(tmp_path, robot, how):
+    with pytest.raises(ConfigError, match="seed"):
+        if how == "file":
+            sc = load_scenario(write(tmp_path, FULL_TOML.replace("seed = 7", "seed = -1")))
+        else:
+            sc = load_scenario("disturbance", seed=-1)
+        run_experiment(robot, sc.with_options(duration=0.1), ["pid"])
 
 
 # -- user files and names -----------------------------------------------------------------

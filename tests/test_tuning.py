@@ -96,6 +96,16 @@ def test_config_rejects_tiny_runs(kw):
         config(**kw)
 
 
+SEED_BUG = ("BUG: TuneConfig accepts a negative seed; tune() then fails in NumPy's PCG64 "
+            "with a plain ValueError, not a ConfigError")
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
+def test_negative_seed_is_a_config_error(robot, short):
+    with pytest.raises(ConfigError, match="seed"):
+        tune(objective(robot, short), config(seed=-1, iters=1))
+
+
 def test_config_rejects_bad_bounds():
     with pytest.raises(ConfigError, match="bounds"):
         TuneConfig("pid", "step", 4, 2, 0, (1.0, 0.0, 0.0), (0.0, 1.0, 1.0), 0.1)
@@ -267,10 +277,12 @@ def test_root_logger_handlers_are_unchanged(robot, short):
         root.removeHandler(mine)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: building pyswarms' GlobalBestPSO runs "
-                   "logging.config.dictConfig, which closes every existing handler; "
-                   "_contained_pyswarms puts the root's handlers back but a FileHandler "
-                   "opened with mode='w' stays closed and drops every later record")
+LOG_BUG = ("BUG: building pyswarms' GlobalBestPSO runs logging.config.dictConfig, which "
+           "closes every existing handler; _contained_pyswarms puts the root's handlers back "
+           "but a FileHandler opened with mode='w' stays closed and drops every later record")
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOG_BUG)
 def test_file_handlers_keep_writing_after_tune(robot, short, tmp_path):
     root, named = logging.getLogger(), logging.getLogger("arm3dof.test.user")
     to_root = logging.FileHandler(tmp_path / "root.log", mode="w")

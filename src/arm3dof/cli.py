@@ -29,12 +29,15 @@ CONTROLLER_CHOICES = ("pid", "smc", "stsmc", "all")
 def _load_robot(args: argparse.Namespace):
     from .robot import load_robot
 
-    lock = None
+    lock = joints = None
     if getattr(args, "lock_joints", None) is not None:
         lock = [j for j in args.lock_joints.split(",") if j]
+    if getattr(args, "joints", None) is not None:
+        joints = [j for j in args.joints.split(",") if j]
+    kw = {"package_dirs": args.package_dir or (), "lock_joints": lock, "joints": joints}
     if getattr(args, "urdf", None):
-        return load_robot(urdf=args.urdf, package_dirs=args.package_dir or (), lock_joints=lock)
-    return load_robot(args.robot, package_dirs=args.package_dir or (), lock_joints=lock)
+        return load_robot(urdf=args.urdf, **kw)
+    return load_robot(args.robot, **kw)
 
 
 def _controllers(choice: str) -> list[str]:
@@ -131,6 +134,18 @@ def thesis_comparison(exp) -> str:
     return "\n".join(lines)
 
 
+def _torque_limit(text: str) -> float | str:
+    if text == "urdf":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number [N·m] or 'urdf', got {text!r}")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"the torque limit must be > 0, got {value}")
+    return value
+
+
 # -- commands -----------------------------------------------------------------------------
 def cmd_robots(args: argparse.Namespace) -> int:
     from .robot import available_robots, load_robot
@@ -190,6 +205,11 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     print(f"{sc.name}: {sc.description}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"{fr}{dist} · simulated in {elapsed:.2f} s")
+    if args.gains is None and not robot.is_thesis_arm():
+        print("gains: derived from the mass matrix at the start configuration "
+              "(arm3dof.gains; `arm3dof tune` finds better ones)")
+    if sc.reference is not None and _multi_step(exp):
+        print("step figures: the last set-point change (times from its start)")
     print()
     print(metrics_table(exp))
     if compare:
@@ -214,6 +234,11 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     if scene is not None:
         print(f"open the 3-D animation: {(out / scene.name).resolve().as_uri()}")
     return 0
+
+
+def _multi_step(exp) -> bool:
+    res = next(iter(exp.results.values()))
+    return bool((res.v_ref == 0).all() and (res.q_ref != res.q_ref[0]).any())
 
 
 def _write_figures(exp, out: Path) -> list[Path]:
@@ -252,7 +277,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     )
     name = args.controller
     w = DEFAULT_W[name] if args.w is None else args.w
-    lower, upper = default_bounds(name, robot.nv)
+    lower, upper = default_bounds(name, robot, np.array(scenario.q0))
     if args.bounds is not None:
         table = read_toml(args.bounds)
         try:
@@ -372,6 +397,8 @@ def _add_robot(p: argparse.ArgumentParser) -> None:
     g.add_argument("--robot", default="arm3dof",
                    help="bundled or example-robot-data robot (see `arm3dof robots`)")
     g.add_argument("--urdf", type=Path, help="path to a URDF file")
+    p.add_argument("--joints", metavar="A,B,C",
+                   help="drive only these joints (the others are locked at neutral)")
     p.add_argument("--package-dir", action="append", type=Path,
                    help="directory for package:// mesh URIs (repeatable)")
     p.add_argument("--lock-joints", metavar="A,B",
@@ -399,7 +426,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="switching function of SMC/STSMC (default tanh(s/eps))")
     p.add_argument("--eps", type=float, help="boundary layer of tanh/sat (default 0.9 SMC, "
                                              "0.6 STSMC)")
-    p.add_argument("--torque-limit", type=float, help="saturate |u| at this [N·m]")
+    p.add_argument("--torque-limit", type=_torque_limit, metavar="N·m|urdf",
+                   help="saturate |u| at this [N·m], or 'urdf' for the URDF's effort limits")
     p.add_argument("--threads", type=int, default=1, help="Pinocchio threads (default 1)")
 
 

@@ -10,6 +10,7 @@ This is the Python API behind ``arm3dof run`` and ``arm3dof compare``::
 from __future__ import annotations
 
 import hashlib
+import logging
 import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -22,6 +23,7 @@ from . import __version__
 from .controllers import CONTROLLERS, Controller, OpenLoop, get_controller
 from .dynamics import Dynamics
 from .exceptions import ConfigError
+from .gains import default_gains
 from .metrics import RunMetrics, run_metrics
 from .outputs import atomic_write_json, write_csv
 from .robot import Robot
@@ -29,6 +31,8 @@ from .scenarios import Scenario, load_gains
 from .simulate import SimResult, simulate
 
 __all__ = ["DEFAULT_W", "Experiment", "build_controller", "run_experiment", "write_outputs"]
+
+log = logging.getLogger(__name__)
 
 #: The torque weight w of the cost J (4.25) per controller (the thesis's text).
 DEFAULT_W: dict[str, float] = {"pid": 0.1, "smc": 0.05, "stsmc": 0.05, "openloop": 0.05}
@@ -58,7 +62,7 @@ def build_controller(
 
 
 def _check_preset(robot: Robot, gains_spec: str | None) -> None:
-    if (gains_spec is None or gains_spec == "thesis") and not robot.is_thesis_arm():
+    if gains_spec == "thesis" and not robot.is_thesis_arm():
         raise ConfigError(
             f"the thesis's gains are tuned for the 3-DOF thesis arm, not {robot.name!r}; "
             "pass --gains FILE (e.g. from `arm3dof tune`)"
@@ -74,8 +78,9 @@ def run_experiment(
     law: str = "thesis",
     switching: str = "tanh",
     eps: float | None = None,
-    torque_limit: float | Sequence[float] | None = None,
+    torque_limit: float | Sequence[float] | str | None = None,
     threads: int = 1,
+    backend: str = "numpy",
 ) -> Experiment:
     """Simulate ``scenario`` on ``robot`` once per controller.
 
@@ -85,20 +90,32 @@ def run_experiment(
         controllers: controller names (``pid``, ``smc``, ``stsmc``); ignored for an
             open-loop scenario.
         gains: a preset name (``thesis``), a gains TOML path, or a mapping
-            controller -> gains. Default: the thesis's gains (thesis arm only).
-        law, switching, eps, torque_limit: controller options (see :class:`Controller`).
+            controller -> gains. Default: the thesis's gains on the thesis arm; on any
+            other arm, gains from its mass matrix (:func:`arm3dof.gains.default_gains`).
+        law, switching, eps: controller options (see :class:`Controller`).
+        torque_limit: saturation [N·m], scalar, per joint, or ``"urdf"`` (the URDF's effort).
         threads: Pinocchio threads.
+        backend: plant integration (see :func:`~arm3dof.simulate.simulate`).
 
     Raises:
         Diverged: a run diverged (names the time).
         ConfigError, InvalidGains: bad options.
     """
+    scenario = scenario.for_robot(robot)
     if scenario.n != robot.nv:
         raise ConfigError(
             f"scenario {scenario.name!r} is for {scenario.n} joints; robot {robot.name!r} has "
             f"{robot.nv}"
         )
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise ConfigError(f"torque limit must be a number or 'urdf', got {torque_limit!r}")
+        eff = robot.effort
+        if not np.all(eff > 0):
+            raise ConfigError(f"{robot.name}: the URDF gives no effort limit for every joint")
+        torque_limit = eff.tolist()
     dyn = Dynamics(robot, threads=threads)
+    wrap = robot.wrap_mask()
     names = ["openloop"] if scenario.open_loop else list(controllers)
     results: dict[str, SimResult] = {}
     metrics: dict[str, RunMetrics] = {}
@@ -114,6 +131,10 @@ def run_experiment(
                 if name not in gains:
                     raise ConfigError(f"no gains given for {name}")
                 table = dict(gains[name])
+            elif gains is None and not robot.is_thesis_arm():
+                table = default_gains(name, robot, np.array(scenario.q0))
+                log.info("%s on %s: default gains from the mass matrix %s", name, robot.name,
+                         table)
             else:
                 _check_preset(robot, gains)
                 table = load_gains(gains, name)
@@ -125,8 +146,8 @@ def run_experiment(
         res = simulate(
             dyn, ctrl, scenario.reference, np.array(scenario.q0), np.array(scenario.v0),
             duration=scenario.duration, h=scenario.h, substeps=scenario.substeps,
-            friction=scenario.friction, disturbance=scenario.disturbance,
-            scenario=scenario.name, joint_names=tuple(robot.joint_names),
+            friction=scenario.friction, disturbance=scenario.disturbance, wrap=wrap,
+            scenario=scenario.name, joint_names=tuple(robot.joint_names), backend=backend,
         )
         results[name] = res
         metrics[name] = run_metrics(res, w=DEFAULT_W.get(name, 0.05))

@@ -127,6 +127,13 @@ def step_info(
                     float(y[ipk]), float(t[ipk]))
 
 
+def _shift(info: StepInfo, t0: float) -> StepInfo:
+    """Step figures of a segment starting at ``t0``: times stay relative to the segment,
+    except the peak time, which is absolute."""
+    return StepInfo(info.rise_time, info.settling_time, info.overshoot, info.undershoot,
+                    info.peak, info.peak_time + t0)
+
+
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Trapezoid integral along the last-but-one axis (time) of ``y`` (B, T, ...)."""
     dt = np.diff(t)
@@ -163,12 +170,37 @@ def chattering(res: SimResult) -> np.ndarray:
     return np.nansum(np.abs(np.diff(res.u, axis=1)), axis=1) / duration
 
 
+def _last_step_start(res: SimResult) -> int | None:
+    """Index where the final constant segment of a piecewise-constant reference starts.
+
+    None if the reference moves (ramp, sine): step figures do not apply to it.
+    """
+    if np.any(res.v_ref != 0):
+        return None
+    jumps = np.flatnonzero(np.any(np.diff(res.q_ref, axis=0) != 0, axis=1))
+    return int(jumps[-1] + 1) if jumps.size else 0
+
+
 def run_metrics(res: SimResult, w: float = 0.05, b: int = 0) -> RunMetrics:
-    """All metrics of run ``b`` of ``res``, with step targets from the final reference."""
-    target = res.q_ref[-1]
-    steps = tuple(
-        step_info(res.t, res.q[b, :, j], float(target[j])) for j in range(res.q.shape[2])
-    )
+    """All metrics of run ``b`` of ``res``.
+
+    Step figures are taken on the reference's final constant segment (the whole run for a
+    step; the part after the last jump for set-point changes), from the response's value at
+    the segment's start to the segment's target. For a moving reference (ramp, sine) they
+    are NaN: only IAE, effort, chattering and J apply.
+    """
+    k0 = _last_step_start(res)
+    n = res.q.shape[2]
+    if k0 is None:
+        nan = float("nan")
+        steps = tuple(StepInfo(nan, nan, nan, nan, nan, nan) for _ in range(n))
+    else:
+        target = res.q_ref[-1]
+        t = res.t[k0:] - res.t[k0]
+        steps = tuple(
+            _shift(step_info(t, res.q[b, k0:, j], float(target[j])), float(res.t[k0]))
+            for j in range(n)
+        )
     return RunMetrics(
         joint_names=res.joint_names,
         step=steps,

@@ -38,7 +38,7 @@ import logging
 import math
 import shlex
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -101,8 +101,10 @@ nav { font-size: .92em; margin: 8px 0 0; }
 nav a { color: #0969da; text-decoration: none; margin-right: 14px; }
 nav a:hover { text-decoration: underline; }
 table { border-collapse: collapse; margin: .3em 0 .5em; font-variant-numeric: tabular-nums; }
-th, td { border: 1px solid #d0d7de; padding: 3px 9px; vertical-align: top; }
+th, td { border: 1px solid #d0d7de; padding: 3px 8px; vertical-align: top; }
 thead th { background: #f3f5f7; font-weight: 600; text-align: center; }
+div.wide { overflow-x: auto; }
+table.metrics { width: 100%; }
 tbody th { background: #f8f9fa; font-weight: 600; text-align: left; }
 td.num { text-align: right; white-space: nowrap; }
 td.thesis, th.thesis { color: #656d76; background: #f8f9fb; font-style: italic; }
@@ -242,6 +244,8 @@ def _check_metrics(path: Path, metrics: Any) -> dict[str, dict[str, Any]]:
         else:
             logger.warning("%s: entry %r is not a run's metrics; left out of the report",
                            path, label)
+    if "tuned" in runs and set(runs) <= set(_TUNE_LABELS):  # a tuning run: tuned first
+        runs = {k: runs[k] for k in _TUNE_LABELS if k in runs}
     if not runs:
         raise ConfigError(
             f"{path}: no entry has per-joint step metrics (a 'step' list); expected the "
@@ -429,8 +433,9 @@ def _controller_table(info: _RunInfo, m: Mapping[str, Any], thesis: str | None) 
             f"{_num(m.get('w'), 3)}")
     if m.get("diverged") is True:
         cost += ' · <span class="bad">the run diverged</span>'
-    return (f'<table class="metrics"><thead>{head}</thead><tbody>{"".join(rows)}</tbody>'
-            f'<tfoot><tr><td colspan="{width}">{cost}</td></tr></tfoot></table>')
+    return (f'<div class="wide"><table class="metrics"><thead>{head}</thead>'
+            f'<tbody>{"".join(rows)}</tbody>'
+            f'<tfoot><tr><td colspan="{width}">{cost}</td></tr></tfoot></table></div>')
 
 
 def _tuning_section(run_dir: Path) -> str:
@@ -548,7 +553,7 @@ def _config_section(manifest: Any, metrics: Any) -> str:
             if group == "command" and isinstance(value, list):
                 pairs = [("", shlex.join(str(v) for v in value))]
             else:
-                pairs = [(k, v) for k, v in _flatten(value)]
+                pairs = _flatten(value)
             if len(pairs) == 1 and not pairs[0][0]:
                 rows.append(f'<tr><th class="group">{html.escape(str(group))}</th>'
                             f"<td>{html.escape(pairs[0][1])}</td></tr>")
@@ -566,7 +571,3 @@ def _config_section(manifest: Any, metrics: Any) -> str:
             f"<pre>{html.escape(raw_manifest)}</pre></details>\n"
             f"<details><summary>metrics.json (raw)</summary>"
             f"<pre>{html.escape(raw_metrics)}</pre></details>")
-
-
-def _unused(*_: Sequence[Any]) -> None:  # pragma: no cover - keeps typing imports honest
-    return None

@@ -42,6 +42,7 @@ BUNDLED_ROBOTS: dict[str, str] = {
 }
 
 #: example-robot-data robots: name -> (URDF path under ``robots/``, joints locked by default).
+#: Their SRDF (for named configurations) is :data:`ERD_SRDF`.
 ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "double_pendulum": ("double_pendulum_description/urdf/double_pendulum.urdf", ()),
     "kinova": ("kinova_description/robots/kinova.urdf", ()),
@@ -55,6 +56,15 @@ ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur10": ("ur_description/urdf/ur10_robot.urdf", ()),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", ()),
     "z1": ("z1_description/urdf/z1.urdf", ()),
+}
+
+#: example-robot-data SRDF files (named configurations): name -> path under ``robots/``.
+ERD_SRDF: dict[str, str] = {
+    "kinova": "kinova_description/srdf/kinova.srdf",
+    "panda": "panda_description/srdf/panda.srdf",
+    "ur5": "ur_description/srdf/ur5.srdf",
+    "xarm7": "xarm_description/srdf/xarm7.srdf",
+    "z1": "z1_description/srdf/z1.srdf",
 }
 
 #: Pinocchio joint kinds arm3dof simulates (one degree of freedom each).
@@ -73,6 +83,14 @@ _SUPPORTED_JOINTS = {
     "JointModelPrismaticUnaligned",
 }
 
+#: Continuous (unbounded revolute) joint kinds -> the bounded kind that replaces them.
+_UNBOUNDED = {
+    "JointModelRUBX": "RX",
+    "JointModelRUBY": "RY",
+    "JointModelRUBZ": "RZ",
+    "JointModelRevoluteUnboundedUnaligned": "unaligned",
+}
+
 #: Largest URDF file read [bytes]; bigger files are refused before parsing.
 MAX_URDF_BYTES = 20_000_000
 
@@ -89,6 +107,9 @@ class Robot:
         package_dirs: directories searched for ``package://`` URIs.
         tool_frame: name of the frame used as the tool point (the last frame of the chain).
         locked_joints: joints removed from the URDF's model (held at their neutral value).
+        continuous_joints: the URDF's continuous joints. They are simulated as unbounded
+            revolute joints (angle in radians, ``nq = nv``); tracking errors on them are
+            wrapped to (−π, π], which is ``pin.difference`` on the circle.
     """
 
     name: str
@@ -98,6 +119,8 @@ class Robot:
     package_dirs: tuple[Path, ...] = ()
     tool_frame: str = ""
     locked_joints: tuple[str, ...] = field(default=())
+    continuous_joints: tuple[str, ...] = field(default=())
+    srdf_path: Path | None = None
 
     @property
     def nq(self) -> int:
@@ -134,9 +157,38 @@ class Robot:
         """Velocity limits from the URDF [rad/s or m/s], shape (nv,)."""
         return np.array(self.model.velocityLimit, dtype=float)
 
+    def wrap_mask(self) -> np.ndarray:
+        """Which joints' errors wrap around the circle (the continuous ones), (nv,) bool."""
+        return np.array([n in self.continuous_joints for n in self.joint_names], dtype=bool)
+
     def neutral(self) -> np.ndarray:
         """The neutral configuration, shape (nq,)."""
         return np.array(pin.neutral(self.model))
+
+    def named_configurations(self) -> dict[str, np.ndarray]:
+        """Named configurations from the robot's SRDF (``group_state``), shape (nq,) each.
+
+        Joints a state does not mention keep their neutral value; joints of the SRDF that
+        the model does not have (locked ones) are ignored.
+        """
+        if self.srdf_path is None or not self.srdf_path.exists():
+            return {}
+        try:
+            root = ET.parse(self.srdf_path).getroot()
+        except ET.ParseError:
+            return {}
+        out: dict[str, np.ndarray] = {}
+        for state in root.iter("group_state"):
+            q = self.neutral()
+            for joint in state.iter("joint"):
+                name = joint.get("name", "")
+                if name in self.joint_names:
+                    try:
+                        q[self.joint_names.index(name)] = float(joint.get("value", "0"))
+                    except ValueError:
+                        continue
+            out.setdefault(state.get("name", ""), q)
+        return out
 
     def is_thesis_arm(self) -> bool:
         """True for the bundled thesis-arm files (unreduced), which have closed-form dynamics."""
@@ -208,6 +260,46 @@ def _check_xml(path: Path) -> ET.Element:
     return root
 
 
+def _unbounded_as_revolute(model: pin.Model) -> pin.Model:
+    """The same model with continuous joints replaced by revolute joints without limits.
+
+    A continuous joint's configuration is (cos θ, sin θ) (nq = 2, nv = 1); as a revolute
+    joint it is θ itself, so ``nq = nv`` and the batched simulator integrates it like any
+    other joint. Joint order and indices are unchanged, so frames and geometry still apply.
+    """
+    out = pin.Model()
+    out.name = model.name
+    out.gravity = model.gravity
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind in _UNBOUNDED:
+            axis_kind = _UNBOUNDED[kind]
+            if axis_kind == "unaligned":
+                new = pin.JointModelRevoluteUnaligned(np.asarray(jm.extract().axis))
+            else:
+                new = getattr(pin, f"JointModel{axis_kind}")()
+            lo, hi = [-np.inf], [np.inf]
+        else:
+            new = jm.extract() if hasattr(jm, "extract") else jm
+            lo = model.lowerPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+            hi = model.upperPositionLimit[jm.idx_q : jm.idx_q + jm.nq]
+        v = slice(jm.idx_v, jm.idx_v + jm.nv)
+        jid = out.addJoint(
+            model.parents[j], new, model.jointPlacements[j], model.names[j],
+            model.effortLimit[v], model.velocityLimit[v], np.asarray(lo, dtype=float),
+            np.asarray(hi, dtype=float),
+        )
+        out.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
+    for f in list(model.frames)[1:]:
+        out.addFrame(pin.Frame(f.name, f.parentJoint, f.parentFrame, f.placement, f.type,
+                               f.inertia), False)
+    out.armature = model.armature
+    out.damping = model.damping
+    out.friction = model.friction
+    return out
+
+
 def _tool_frame(model: pin.Model) -> str:
     """The frame at the end of the chain: the last frame attached to the last joint."""
     last_joint = model.njoints - 1
@@ -221,6 +313,7 @@ def load_robot(
     urdf: str | Path | None = None,
     package_dirs: Sequence[str | Path] = (),
     lock_joints: Sequence[str] | None = None,
+    joints: Sequence[str] | None = None,
 ) -> Robot:
     """Load a robot by name or by URDF path.
 
@@ -231,6 +324,7 @@ def load_robot(
             directory and its parents are always searched.
         lock_joints: joints to remove from the model, held at their neutral value. ``None``
             uses the robot's default (e.g. the Panda's fingers); ``()`` locks nothing.
+        joints: the joints to keep (all others are locked); overrides ``lock_joints``.
 
     Raises:
         UnknownRobot: ``name`` is not a known robot (the message lists the valid names).
@@ -240,6 +334,7 @@ def load_robot(
     if (name is None) == (urdf is None):
         raise ValueError("give exactly one of a robot name or a URDF path")
     default_lock: tuple[str, ...] = ()
+    srdf: Path | None = None
     dirs = [Path(p) for p in package_dirs]
     if name is not None:
         if name in BUNDLED_ROBOTS:
@@ -252,6 +347,8 @@ def load_robot(
                 )
             rel, default_lock = ERD_ROBOTS[name]
             path = robots_dir / rel
+            if name in ERD_SRDF:
+                srdf = robots_dir / ERD_SRDF[name]
             dirs.append(robots_dir.parent.parent)  # package://example-robot-data/robots/...
         else:
             raise UnknownRobot(name, available_robots())
@@ -275,15 +372,26 @@ def load_robot(
     except Exception as exc:  # noqa: BLE001
         raise InvalidURDF(f"{path}: could not load the visual geometry: {exc}") from None
 
-    lock = tuple(default_lock if lock_joints is None else lock_joints)
-    if lock:
-        unknown = [j for j in lock if not model.existJointName(j)]
+    all_joints = list(model.names)[1:]
+    if joints is not None:
+        unknown = [j for j in joints if j not in all_joints]
         if unknown:
-            raise InvalidURDF(
-                f"cannot lock {unknown}: no such joint. Joints: {list(model.names)[1:]}"
-            )
+            raise InvalidURDF(f"no joint(s) {unknown} in {path.name}; joints: {all_joints}")
+        lock = tuple(j for j in all_joints if j not in set(joints))
+    else:
+        lock = tuple(default_lock if lock_joints is None else lock_joints)
+    if lock:
+        unknown = [j for j in lock if j not in all_joints]
+        if unknown:
+            raise InvalidURDF(f"cannot lock {unknown}: no such joint. Joints: {all_joints}")
         ids = [model.getJointId(j) for j in lock]
         model, visual = pin.buildReducedModel(model, visual, ids, pin.neutral(model))
+    continuous = tuple(
+        model.names[j] for j in range(1, model.njoints)
+        if model.joints[j].shortname() in _UNBOUNDED
+    )
+    if continuous:
+        model = _unbounded_as_revolute(model)
 
     if model.nv == 0:
         raise InvalidURDF(f"{path}: the URDF has no movable joints (expected at least one)")
@@ -303,4 +411,6 @@ def load_robot(
         package_dirs=tuple(Path(p) for p in pkg),
         tool_frame=_tool_frame(model),
         locked_joints=lock,
+        continuous_joints=continuous,
+        srdf_path=srdf,
     )

@@ -154,6 +154,7 @@ def simulate(
     max_speed: float = 1e3,
     on_divergence: Literal["auto", "raise", "mark"] = "auto",
     backend: Literal["auto", "numpy", "native"] = "auto",
+    wrap: np.ndarray | None = None,
     scenario: str = "",
     joint_names: tuple[str, ...] = (),
 ) -> SimResult:
@@ -176,6 +177,8 @@ def simulate(
             RK4 stages), ``"native"`` (the same RK4 step in one C++ call per period,
             :mod:`arm3dof.native`, compiled if needed), or ``"auto"`` (native if already
             built and the model's joints allow it, else NumPy).
+        wrap: (n,) bool, joints whose error wraps to (−π, π] (continuous joints; see
+            :meth:`~arm3dof.robot.Robot.wrap_mask`).
         scenario: a name recorded in the result.
         joint_names: recorded in the result.
 
@@ -257,7 +260,7 @@ def simulate(
         q_t, v_t = views[id(state)]
         aba(q_t, v_t, tau_t, acc_t)
 
-    controller.reset(h)
+    controller.reset(h, wrap)
     for i in range(t.size):
         rec[i] = x
         u, s = controller.compute(x[0], x[1], q_ref[i], v_ref[i], a_ref[i], bool(moving[i]))
@@ -312,6 +315,8 @@ def simulate(
             if arr is not None:
                 arr[b, kb:] = np.nan
     e_out = q_out - q_ref[None]
+    if wrap is not None and np.any(wrap):
+        e_out[..., wrap] = np.remainder(e_out[..., wrap] + np.pi, 2 * np.pi) - np.pi
     return SimResult(
         t=t, q=q_out, v=v_out, u=u_out, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, e=e_out,
         s=s_out, diverged=diverged, diverged_at=diverged_at,

@@ -67,18 +67,17 @@ DEFAULT_ITERS: dict[str, int] = {"stsmc": 40, "smc": 40, "pid": 20}
 PSO_OPTIONS: dict[str, float] = {"c1": 1.49, "c2": 1.49, "w": 0.72}
 
 
-def default_bounds(controller: str, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The thesis's bounds, extended to ``n`` joints by repeating each gain's first bound."""
+def default_bounds(controller: str, robot: Robot,
+                   q0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """PSO bounds: the thesis's for the thesis arm, else ``[0.1, 10] ×`` the mass-matrix
+    default gains at ``q0`` (:func:`arm3dof.gains.tuning_bounds`, per joint)."""
     cls = get_controller(controller)
-    lower, upper = (np.asarray(b, dtype=float) for b in DEFAULT_BOUNDS[cls.name])
-    if cls.vector_size(n) == lower.size:
+    if robot.is_thesis_arm():
+        lower, upper = (np.asarray(b, dtype=float) for b in DEFAULT_BOUNDS[cls.name])
         return lower, upper
-    lo, hi, i = [], [], 0
-    for _, size in cls.vector_layout(3):
-        lo += [lower[i]] * (n if size == 3 else size)
-        hi += [upper[i]] * (n if size == 3 else size)
-        i += size
-    return np.array(lo), np.array(hi)
+    from .gains import tuning_bounds
+
+    return tuning_bounds(cls.name, robot, robot.neutral() if q0 is None else q0)
 
 
 class Objective:
@@ -101,13 +100,16 @@ class Objective:
         self.cls = get_controller(controller)
         self.dyn = Dynamics(robot, threads=threads)
         self.scenario, self.w, self.n = scenario, float(w), robot.nv
+        # the thesis's PSO vector shares PID's gains; any other arm gets per-joint gains
+        self.per_joint = not robot.is_thesis_arm()
+        self.wrap = robot.wrap_mask()
         self.options = controller_options
         self.backend = backend
         self.evaluations = 0
 
     def simulate(self, x: np.ndarray):
         """Simulate the particles ``x`` (P, p); returns the batched SimResult."""
-        gains = self.cls.gains_from_vector(np.asarray(x, dtype=float), self.n)
+        gains = self.cls.gains_from_vector(np.asarray(x, dtype=float), self.n, self.per_joint)
         ctrl = self.cls(self.dyn, gains, **self.options)
         sc = self.scenario
         res = simulate(
@@ -115,6 +117,7 @@ class Objective:
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=sc.friction,
             disturbance=sc.disturbance, on_divergence="mark", scenario=sc.name,
             backend=self.backend,  # type: ignore[arg-type]
+            wrap=self.wrap,
         )
         self.evaluations += int(np.asarray(x).shape[0])
         return res
@@ -253,7 +256,7 @@ def tune(
     """
     lower, upper = np.asarray(config.lower), np.asarray(config.upper)
     dims = lower.size
-    expected = objective.cls.vector_size(objective.n)
+    expected = objective.cls.vector_size(objective.n, objective.per_joint)
     if dims != expected:
         raise ConfigError(f"bounds have {dims} entries; {objective.cls.name} for "
                           f"{objective.n} joints has {expected} gains")
@@ -317,7 +320,7 @@ def _result(objective: Objective, config: TuneConfig, opt: Any, history: list[fl
             mean_cost: list[float], evals0: int, t0: float) -> TuneResult:
     best = int(np.argmin(opt.swarm.pbest_cost))
     vector = np.array(opt.swarm.pbest_pos[best])
-    gains = objective.cls.gains_from_vector(vector, objective.n)
+    gains = objective.cls.gains_from_vector(vector, objective.n, objective.per_joint)
     return TuneResult(
         config=config,
         gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
@@ -338,7 +341,7 @@ def read_checkpoint(checkpoint: Path, objective: Objective, config: TuneConfig) 
         pbest_cost, pbest_pos = np.array(ck["pbest_cost"]), np.array(ck["pbest_pos"])
         history, mean_cost = list(ck["history"]), list(ck["mean_cost"])
     best = int(np.argmin(pbest_cost))
-    gains = objective.cls.gains_from_vector(pbest_pos[best], objective.n)
+    gains = objective.cls.gains_from_vector(pbest_pos[best], objective.n, objective.per_joint)
     return TuneResult(
         config=config, gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
         vector=pbest_pos[best], cost=float(pbest_cost[best]), history=tuple(history),

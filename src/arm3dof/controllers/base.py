@@ -125,6 +125,7 @@ class Controller(ABC):
                 raise InvalidGains(f"torque limits must be > 0 N·m, got {lim.tolist()}")
             self.torque_limit = lim
         self.h = 0.01
+        self.wrap: np.ndarray | None = None
         self._zeros = np.zeros((self.batch, self.n))
 
     # -- gains ---------------------------------------------------------------------------
@@ -160,44 +161,62 @@ class Controller(ABC):
                     )
         return a
 
+    #: whether the thesis's PSO vector shares each gain between the joints (PID)
+    shared_vector: ClassVar[bool] = False
+
     @classmethod
-    def vector_layout(cls, n: int) -> list[tuple[str, int]]:
+    def vector_layout(cls, n: int, per_joint: bool = False) -> list[tuple[str, int]]:
         """How a flat gain vector (PSO's particle) maps to gains: ``[(name, size), ...]``.
 
-        Each gain takes ``n`` entries (one per joint) unless the class shares it.
+        Each gain takes ``n`` entries (one per joint), or one shared by all joints for a law
+        whose thesis vector is shared (PID) unless ``per_joint``.
         """
-        return [(g, n) for g in cls.gain_names]
+        size = 1 if cls.shared_vector and not per_joint else n
+        return [(g, size) for g in cls.gain_names]
 
     @classmethod
-    def vector_size(cls, n: int) -> int:
-        return sum(size for _, size in cls.vector_layout(n))
+    def vector_size(cls, n: int, per_joint: bool = False) -> int:
+        return sum(size for _, size in cls.vector_layout(n, per_joint))
 
     @classmethod
-    def gains_from_vector(cls, x: np.ndarray, n: int) -> dict[str, np.ndarray]:
+    def gains_from_vector(cls, x: np.ndarray, n: int,
+                          per_joint: bool = False) -> dict[str, np.ndarray]:
         """Split flat vectors ``(B, p)`` or ``(p,)`` into gains of shape ``(B, size)``."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        p = cls.vector_size(n)
+        layout = cls.vector_layout(n, per_joint)
+        p = sum(size for _, size in layout)
         if x.shape[1] != p:
-            names = ", ".join(f"{g}[{s}]" for g, s in cls.vector_layout(n))
+            names = ", ".join(f"{g}[{s}]" for g, s in layout)
             raise InvalidGains(
                 f"{cls.name}: a gain vector for {n} joints has {p} entries ({names}), "
                 f"got {x.shape[1]}"
             )
         out, i = {}, 0
-        for g, size in cls.vector_layout(n):
+        for g, size in layout:
             out[g] = x[:, i : i + size]
             i += size
         return out
 
-    def gains_as_vector(self) -> np.ndarray:
+    def gains_as_vector(self, per_joint: bool = False) -> np.ndarray:
         """The gains as flat vectors, shape (B, p) (inverse of :meth:`gains_from_vector`)."""
-        parts = [self.gains[g][:, :size] for g, size in self.vector_layout(self.n)]
+        parts = [self.gains[g][:, :size] for g, size in self.vector_layout(self.n, per_joint)]
         return np.concatenate(parts, axis=1)
 
     # -- evaluation ----------------------------------------------------------------------
-    def reset(self, h: float) -> None:
-        """Clear the internal state (integrals) before a run with control period ``h`` [s]."""
+    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
+        """Clear the internal state (integrals) before a run with control period ``h`` [s].
+
+        ``wrap`` marks joints (continuous ones) whose position error wraps to (−π, π].
+        """
         self.h = float(h)
+        self.wrap = None if wrap is None or not np.any(wrap) else np.asarray(wrap, dtype=bool)
+
+    def error(self, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+        """Position error ``e = q − q_ref`` [rad], wrapped on continuous joints, (B, n)."""
+        e = q - q_ref
+        if self.wrap is not None:
+            e[:, self.wrap] = np.remainder(e[:, self.wrap] + np.pi, 2 * np.pi) - np.pi
+        return e
 
     def feedforward(
         self, q: np.ndarray, v: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,

@@ -22,6 +22,7 @@ class OpenLoop(Controller):
         self.law, self.switching, self.eps, self.torque_limit = "thesis", "sign", 1.0, None
         self.gains = {}
         self.h = 0.01
+        self.wrap = None
         self._zeros = np.zeros((batch, self.n))
 
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]

@@ -26,18 +26,15 @@ class PID(Controller):
     gain_doc = {"kp": "proportional [N·m/rad]", "ki": "integral [N·m/(rad·s)]",
                 "kd": "derivative [N·m·s/rad]"}
     has_surface = False
+    shared_vector = True
 
-    @classmethod
-    def vector_layout(cls, n: int) -> list[tuple[str, int]]:
-        return [(g, 1) for g in cls.gain_names]
-
-    def reset(self, h: float) -> None:
-        super().reset(h)
+    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
+        super().reset(h, wrap)
         self._z = np.zeros((self.batch, self.n))
         self._e_prev = np.zeros((self.batch, self.n))
 
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        e = q - q_ref
+        e = self.error(q, q_ref)
         ed = v - v_ref
         self._z += 0.5 * self.h * (e + self._e_prev)
         self._e_prev = e

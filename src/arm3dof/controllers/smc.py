@@ -26,7 +26,7 @@ class SMC(Controller):
 
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
         g = self.gains
-        s = g["c"] * (q - q_ref) + (v - v_ref)
+        s = g["c"] * self.error(q, q_ref) + (v - v_ref)
         u = self.feedforward(q, v, v_ref, a_ref, moving)
         u -= g["k"] * s + g["eta"] * switch(s, self.switching, self.eps)
         return self.saturate(u), s

@@ -28,14 +28,14 @@ class STSMC(Controller):
                 "k2": "integral twisting gain [N·m/s]", "c": "sliding-surface slope [1/s]"}
     default_eps = 0.6
 
-    def reset(self, h: float) -> None:
-        super().reset(h)
+    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
+        super().reset(h, wrap)
         self._w = np.zeros((self.batch, self.n))
         self._prev = np.zeros((self.batch, self.n))
 
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
         g = self.gains
-        s = g["c"] * (q - q_ref) + (v - v_ref)
+        s = g["c"] * self.error(q, q_ref) + (v - v_ref)
         sw = switch(s, self.switching, self.eps)
         term = -g["k2"] * sw
         self._w += 0.5 * self.h * (term + self._prev)

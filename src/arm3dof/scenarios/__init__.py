@@ -7,6 +7,7 @@ so a typo never silently falls back to a default. Users can load their own file 
 
 from __future__ import annotations
 
+import logging
 import sys
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -18,11 +19,14 @@ import numpy as np
 from ..exceptions import ConfigError, UnknownName
 from ..perturbations import Disturbance, Friction, Noise, Pulse
 from ..references import Ramp, Reference, Setpoints, Sine, Step
+from ..robot import Robot
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "Scenario",
@@ -33,7 +37,9 @@ __all__ = [
 ]
 
 _TOP = {"description", "duration", "h", "substeps", "open_loop", "initial", "reference",
-        "friction", "disturbance"}
+        "friction", "disturbance", "any_arm"}
+#: How a scenario adapts to an arm other than the thesis's: relative to a start pose.
+_ANY_ARM = {"start", "offset", "offsets", "friction", "pulse_amplitude", "noise_amplitude"}
 _REFERENCE = {
     "step": {"kind", "target"},
     "setpoints": {"kind", "times", "targets"},
@@ -136,10 +142,90 @@ class Scenario:
     open_loop: bool
     data: dict[str, Any]
     seed: int = 0
+    robot: str = ""  # the robot it was adapted to by for_robot ("" = as written)
 
     @property
     def n(self) -> int:
         return len(self.q0)
+
+    def for_robot(self, robot: Robot) -> Scenario:
+        """The scenario for ``robot``: itself for the thesis arm, else rebuilt from its
+        ``[any_arm]`` table relative to a start configuration.
+
+        ``[any_arm]``: ``start`` = ``"auto"`` (default: the SRDF's ``default``, ``ready``
+        or ``home`` configuration if the robot has one, else ``"middle"``), ``"middle"``
+        (mid-range of the finite joint limits, neutral elsewhere), ``"neutral"``, the name
+        of another SRDF configuration, or a list [rad]; ``offset`` (step) or
+        ``offsets`` (one per set-point time) [rad], scalar or per joint, added to the start;
+        ramps and sines start from / centre on the start with the scenario's slope,
+        amplitude and frequency (scalars broadcast); ``friction`` is ``"none"`` (default:
+        the thesis's coefficients belong to its 5 kg links), ``"urdf"`` (the URDF's
+        ``<dynamics damping friction>``; stiff ones may need more RK4 substeps) or
+        ``"scenario"``; ``pulse_amplitude`` and ``noise_amplitude`` [N·m] override the
+        disturbance. A reference that leaves the
+        joint limits gives a warning.
+        """
+        if (robot.is_thesis_arm() or self.robot == robot.name) and robot.nv == self.n:
+            return self
+        table = _keys(self.data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
+        n = robot.nv
+        start = _start_configuration(robot, table.get("start", "auto"))
+        data = {k: v for k, v in self.data.items() if k != "any_arm"}
+        data["initial"] = {"q": start.tolist()}
+        ref = dict(data.get("reference", {}))
+        kind = ref.get("kind")
+
+        def broadcast(key: str, value: Any) -> list[float]:
+            return list(_floats(value, f"any_arm.{key}", n))
+
+        if kind == "step":
+            ref["target"] = (start + broadcast("offset", table.get("offset", 0.3))).tolist()
+        elif kind == "setpoints":
+            offsets = table.get("offsets", [0.3 * (i + 1) for i in range(len(ref["times"]))])
+            if not isinstance(offsets, list) or len(offsets) != len(ref["times"]):
+                raise ConfigError("any_arm.offsets needs one offset per set-point time")
+            ref["targets"] = [(start + broadcast("offsets", o)).tolist() for o in offsets]
+        elif kind == "ramp":
+            ref["slope"] = broadcast("slope", ref["slope"][0] if isinstance(
+                ref["slope"], list) else ref["slope"])
+            ref.pop("start", None)
+        elif kind == "sine":
+            for key in ("amplitude", "frequency", "phase"):
+                if key in ref:
+                    val = ref[key]
+                    ref[key] = broadcast(key, val[0] if isinstance(val, list) else val)
+            ref.pop("centre", None)
+        data["reference"] = ref
+        friction = table.get("friction", "none")
+        if friction == "none":
+            data.pop("friction", None)
+        elif friction == "urdf":
+            data["friction"] = {"viscous": np.asarray(robot.model.damping).tolist(),
+                                "coulomb": np.asarray(robot.model.friction).tolist()}
+        elif friction == "scenario" and "friction" in data:
+            fr = dict(data["friction"])
+            for key in ("viscous", "coulomb"):
+                if isinstance(fr.get(key), list):
+                    fr[key] = fr[key][0]
+            data["friction"] = fr
+        elif friction != "scenario":
+            raise ConfigError(
+                f"any_arm.friction must be 'none', 'urdf' or 'scenario', got {friction!r}"
+            )
+        if "disturbance" in data:
+            dist = {k: v for k, v in data["disturbance"].items()}
+            if "pulse" in dist:
+                pulses = dist["pulse"] if isinstance(dist["pulse"], list) else [dist["pulse"]]
+                amp = table.get("pulse_amplitude")
+                dist["pulse"] = [{**p, **({} if amp is None else {"amplitude": amp})}
+                                 for p in pulses]
+            if "noise" in dist and "noise_amplitude" in table:
+                dist["noise"] = {**dist["noise"], "amplitude": table["noise_amplitude"]}
+            data["disturbance"] = dist
+        out = scenario_from_dict(data, self.name, self.seed)
+        out = replace(out, data={**data, "any_arm": table}, robot=robot.name)
+        _warn_limits(out, robot)
+        return out
 
     def with_options(
         self, *, h: float | None = None, substeps: int | None = None, seed: int | None = None,
@@ -164,6 +250,44 @@ class Scenario:
                 dist = replace(dist, noise=replace(noise, seed=int(seed)))
             out = replace(out, seed=int(seed), disturbance=dist)
         return out
+
+
+def _start_configuration(robot: Robot, spec: Any) -> np.ndarray:
+    """The start configuration named by ``spec`` (see :meth:`Scenario.for_robot`)."""
+    named = robot.named_configurations()
+    if spec == "auto":
+        for name in ("default", "ready", "home"):
+            if name in named:
+                return named[name]
+        spec = "middle"
+    if spec == "middle":
+        lo, hi = robot.lower, robot.upper
+        ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        return np.where(ok, 0.5 * (lo + hi), robot.neutral())
+    if spec == "neutral":
+        return robot.neutral()
+    if isinstance(spec, str):
+        if spec in named:
+            return named[spec]
+        raise UnknownName("start configuration", spec,
+                          ["auto", "middle", "neutral", *sorted(named)])
+    return np.asarray(_floats(spec, "any_arm.start", robot.nv))
+
+
+def _warn_limits(sc: Scenario, robot: Robot) -> None:
+    """Log a warning when the reference leaves the robot's (finite) joint limits."""
+    from ..simulate import time_grid
+
+    lo, hi = robot.lower, robot.upper
+    ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+    if not ok.any():
+        return
+    q_ref = sc.reference.sample(time_grid(sc.duration, sc.h))[0]
+    out = ok & ((q_ref < lo).any(axis=0) | (q_ref > hi).any(axis=0))
+    if out.any():
+        names = [robot.joint_names[j] for j in np.flatnonzero(out)]
+        log.warning("scenario %s: the reference leaves the joint limits of %s", sc.name,
+                    ", ".join(names))
 
 
 def _reference(table: Any, q0: tuple[float, ...]) -> Reference:

@@ -1,0 +1,66 @@
+"""Default gains for any arm, derived from its mass matrix.
+
+The thesis's tuned gains belong to the thesis arm. For another robot every law gets
+per-joint gains from the *effective* inertia of each joint at the start configuration,
+``m_j = 1 / (M⁻¹(q0))_jj`` [kg·m²] (the inertia the joint feels with the others free), and
+a closed-loop bandwidth ``ωn`` (default 10 rad/s). With the model feed-forward cancelling
+gravity and Coriolis terms, each joint behaves roughly like ``m_j ë = −(feedback)``:
+
+* PID: ``Kp = m ωn²``, ``Kd = 2ζ m ωn``, ``Ki = 0.1 Kp`` [1/s], with ζ = 1.5;
+* SMC: ``c = ωn/(2ζ)``, ``k = 2ζ m ωn``, ``η = 0.5 m ωn``;
+* STSMC: ``c = ωn/2``, ``k1 = 4 m ωn``, ``k2 = 0.01 k1`` [1/s]. Near the surface,
+  ``tanh(s/ε)`` makes the ``k1 |s|^½`` term vanish like ``|s|^{3/2}`` while the ``k2``
+  integral acts like a spring, so a large ``k2`` leaves ``s`` ringing; the thesis's own
+  tuned gains have ``k2/k1`` of about 0.007–0.03.
+
+The constants were chosen by simulating the ``step`` scenario on UR5, Panda, the double
+pendulum, Kinova, xArm7, Z1 and SO-100 (no friction) and counting joints that settle.
+
+Using ``(M⁻¹)_jj`` rather than ``M_jj`` keeps the discrete loop stable: RK4 at h = 0.01 s
+diverges once a derivative gain times ``(M⁻¹)_jj`` times ``h`` passes about 2.8, and
+``Kd (M⁻¹)_jj h = 2ζ ωn h = 0.3`` here. These are starting points: ``arm3dof tune`` finds
+better ones, searching ``[0.1, 10] ×`` these values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controllers import get_controller
+from .dynamics import Dynamics
+from .robot import Robot
+
+__all__ = ["default_gains", "effective_inertia", "tuning_bounds"]
+
+
+def effective_inertia(robot: Robot, q0: np.ndarray) -> np.ndarray:
+    """``1 / (M⁻¹(q0))_jj`` per joint [kg·m² or kg], shape (nv,)."""
+    m = Dynamics(robot).mass_matrix(np.asarray(q0, dtype=float))[0]
+    return 1.0 / np.diag(np.linalg.inv(m))
+
+
+def default_gains(controller: str, robot: Robot, q0: np.ndarray,
+                  wn: float = 10.0) -> dict[str, list[float]]:
+    """Per-joint gains of ``controller`` for ``robot`` at ``q0`` (see the module docstring)."""
+    name = get_controller(controller).name
+    m = effective_inertia(robot, q0)
+    zeta = 1.5
+    if name == "pid":
+        kp = m * wn**2
+        g = {"kp": kp, "ki": 0.1 * kp, "kd": 2 * zeta * m * wn}
+    elif name == "smc":
+        g = {"eta": 0.5 * m * wn, "k": 2 * zeta * m * wn, "c": np.full_like(m, wn / (2 * zeta))}
+    else:
+        k1 = 4 * m * wn
+        g = {"k1": k1, "k2": 0.01 * k1, "c": np.full_like(m, wn / 2)}
+    return {k: [float(x) for x in v] for k, v in g.items()}
+
+
+def tuning_bounds(controller: str, robot: Robot, q0: np.ndarray,
+                  wn: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+    """PSO bounds for a robot without thesis bounds: ``[0.1, 10] ×`` the default gains,
+    flattened in the controller's per-joint vector order."""
+    cls = get_controller(controller)
+    g = default_gains(controller, robot, q0, wn)
+    x = np.concatenate([np.asarray(g[name]) for name in cls.gain_names])
+    return 0.1 * x, 10.0 * x
