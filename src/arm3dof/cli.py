@@ -34,10 +34,10 @@ def _load_robot(args: argparse.Namespace):
         lock = [j for j in args.lock_joints.split(",") if j]
     if getattr(args, "joints", None) is not None:
         joints = [j for j in args.joints.split(",") if j]
-    kw = {"package_dirs": args.package_dir or (), "lock_joints": lock, "joints": joints}
+    dirs = args.package_dir or ()
     if getattr(args, "urdf", None):
-        return load_robot(urdf=args.urdf, **kw)
-    return load_robot(args.robot, **kw)
+        return load_robot(urdf=args.urdf, package_dirs=dirs, lock_joints=lock, joints=joints)
+    return load_robot(args.robot, package_dirs=dirs, lock_joints=lock, joints=joints)
 
 
 def _controllers(choice: str) -> list[str]:
@@ -140,7 +140,8 @@ def _torque_limit(text: str) -> float | str:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number [N·m] or 'urdf', got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected a number [N·m] or 'urdf', got {text!r}") from None
     if not value > 0:
         raise argparse.ArgumentTypeError(f"the torque limit must be > 0, got {value}")
     return value
@@ -195,6 +196,10 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
         write_outputs(exp, stage.dir, command=["arm3dof", *args.argv])
         figures = _write_figures(exp, stage.dir)
         scene = _write_scene(args, exp, stage.dir)
+        if args.report:
+            from .report import write_report
+
+            write_report(stage.dir)
         out = stage.commit()
     except BaseException:
         stage.abort()
@@ -230,8 +235,12 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     names = ["trajectory.csv", "metrics.json", "manifest.json", *[p.name for p in figures]]
     if scene is not None:
         names.append(scene.name)
+    if args.report:
+        names.append("report.html")
     print("  " + ", ".join(names))
-    if scene is not None:
+    if args.report:
+        print(f"open the report: {(out / 'report.html').resolve().as_uri()}")
+    elif scene is not None:
         print(f"open the 3-D animation: {(out / scene.name).resolve().as_uri()}")
     return 0
 
@@ -349,15 +358,25 @@ def cmd_tune(args: argparse.Namespace) -> int:
         print("\nwith the thesis's gains:")
         print(metrics_table(thesis))
     atomic_write_json(out / "metrics.json", rows)
+    sc = scenario.for_robot(robot)
     atomic_write_json(out / "manifest.json", {
-        "command": ["arm3dof", *args.argv], "config": {
-            **{k: v for k, v in vars(config).items()}, "lower": list(config.lower),
-            "upper": list(config.upper)},
-        "robot": robot.name, "scenario": scenario.data, "elapsed_s": elapsed,
+        "arm3dof": __version__,
+        "command": ["arm3dof", *args.argv],
+        "config": {**vars(config), "lower": list(config.lower), "upper": list(config.upper)},
+        "robot": {"name": robot.name, "urdf": str(robot.urdf_path),
+                  "joints": robot.joint_names},
+        "scenario": {"name": sc.name, "description": sc.description,
+                     "duration": sc.duration, "h": sc.h, "substeps": sc.substeps,
+                     "seed": sc.seed, "table": sc.data},
+        "threads": args.threads,
     })
+    if args.report:
+        from .report import write_report
+
+        write_report(out)
     print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {scenario.name} --controller {name} "
           f"--gains {out / 'gains.toml'}), history.csv, convergence.png, metrics.json, "
-          "manifest.json, checkpoint.npz")
+          "manifest.json, checkpoint.npz" + (", report.html" if args.report else ""))
     return 0
 
 
@@ -381,6 +400,14 @@ class _Progress:
     def close(self) -> None:
         if self.tty:
             print(file=sys.stderr)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    path = write_report(Path(args.run_dir), args.out)
+    print(f"wrote {path}")
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -429,6 +456,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-limit", type=_torque_limit, metavar="N·m|urdf",
                    help="saturate |u| at this [N·m], or 'urdf' for the URDF's effort limits")
     p.add_argument("--threads", type=int, default=1, help="Pinocchio threads (default 1)")
+    p.add_argument("--report", action="store_true",
+                   help="also write report.html (tables, plots, configuration, 3-D scene)")
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -465,6 +494,7 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
+    p.add_argument("--report", action="store_true", help="also write report.html")
     p.add_argument("--h", type=float, help="control period [s]")
     p.add_argument("--substeps", type=int, help="RK4 steps per control period")
     p.add_argument("--duration", type=float, help="simulated time [s]")
@@ -475,6 +505,11 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--states", type=int, default=1000, help="random states (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("report", help="write report.html for a run directory")
+    p.add_argument("run_dir", type=Path, help="a directory written by run, compare or tune")
+    p.add_argument("--out", type=Path, help="output file (default RUN_DIR/report.html)")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("robots", help="list the robots --robot accepts")
     p.set_defaults(func=cmd_robots)

@@ -147,7 +147,8 @@ def run_experiment(
             dyn, ctrl, scenario.reference, np.array(scenario.q0), np.array(scenario.v0),
             duration=scenario.duration, h=scenario.h, substeps=scenario.substeps,
             friction=scenario.friction, disturbance=scenario.disturbance, wrap=wrap,
-            scenario=scenario.name, joint_names=tuple(robot.joint_names), backend=backend,
+            scenario=scenario.name, joint_names=tuple(robot.joint_names),
+            backend=backend,  # type: ignore[arg-type]
         )
         results[name] = res
         metrics[name] = run_metrics(res, w=DEFAULT_W.get(name, 0.05))

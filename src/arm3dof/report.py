@@ -261,9 +261,11 @@ class _RunInfo:
         m = manifest if isinstance(manifest, Mapping) else {}
         self.manifest = m
         self.tune = "tuned" in runs and set(runs) <= set(_TUNE_LABELS)
-        config = m.get("config") if isinstance(m.get("config"), Mapping) else {}
+        raw_config = m.get("config")
+        config: Mapping[str, Any] = raw_config if isinstance(raw_config, Mapping) else {}
         robot = m.get("robot")
-        scenario = m.get("scenario") if isinstance(m.get("scenario"), Mapping) else {}
+        raw_scenario = m.get("scenario")
+        scenario: Mapping[str, Any] = raw_scenario if isinstance(raw_scenario, Mapping) else {}
         self.robot: str = str(robot.get("name", "")) if isinstance(robot, Mapping) else str(
             robot or "")
         joints = robot.get("joints") if isinstance(robot, Mapping) else None
