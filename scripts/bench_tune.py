@@ -42,7 +42,7 @@ class RecordingObjective(Objective):
 
 def baseline_cost(model, data, gains: np.ndarray, sc, w: float) -> float:
     """J of one STSMC particle, simulated the straightforward way (one state at a time)."""
-    k1, k2, c = gains[0:3], gains[3:6], gains[6:9]
+    k1, k2, c_gain = gains[0:3], gains[3:6], gains[6:9]
     eps, h = 0.6, sc.h
     fv = np.asarray(sc.friction.viscous)
     fs = np.asarray(sc.friction.coulomb)
@@ -55,11 +55,12 @@ def baseline_cost(model, data, gains: np.ndarray, sc, w: float) -> float:
     es, us = [], []
 
     def f(qq, vv, u):
-        return pin.aba(model, data, qq, vv, u - fv * vv - fs * np.sign(vv))
+        return pin.aba(model, data, qq, vv, (u - np.sign(vv) * fs) - vv * fv, pin.Convention.WORLD)
 
+    c, w4 = (0.5 * h, 0.5 * h, h), (h / 6, h / 3, h / 3, h / 6)
     for i in range(steps + 1):
         e = q - target
-        s = c * e + v
+        s = c_gain * e + v
         sw = np.tanh(s / eps)
         term = -k2 * sw
         wint = wint + 0.5 * h * (term + prev)
@@ -69,16 +70,15 @@ def baseline_cost(model, data, gains: np.ndarray, sc, w: float) -> float:
         us.append(u)
         if i == steps:
             break
-        a1 = f(q, v, u)
-        a2 = f(q + 0.5 * h * v, v + 0.5 * h * a1, u)
-        v2 = v + 0.5 * h * a1
-        a3 = f(q + 0.5 * h * v2, v + 0.5 * h * a2, u)
-        v3 = v + 0.5 * h * a2
-        a4 = f(q + h * v3, v + h * a3, u)
-        v4 = v + h * a3
-        q = q + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
-        v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        if not (np.all(np.isfinite(v)) and np.abs(v).max() <= 1e3):
+        # classic RK4, in the same operation order as arm3dof.simulate
+        kq, kv = v, f(q, v, u)
+        aq, av = kq * w4[0], kv * w4[0]
+        for ci, wi in zip(c, w4[1:], strict=True):
+            sq, sv = q + kq * ci, v + kv * ci
+            kq, kv = sv, f(sq, sv, u)
+            aq, av = aq + kq * wi, av + kv * wi
+        q, v = q + aq, v + av
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.abs(v).max() <= 1e3):
             return float("inf")
     e_arr, u_arr = np.array(es), np.array(us)
     g = np.abs(e_arr).sum(1) + w * np.abs(u_arr - u_arr[-1]).sum(1)
@@ -88,51 +88,78 @@ def baseline_cost(model, data, gains: np.ndarray, sc, w: float) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--backend", choices=("native", "numpy"), default="native",
+                    help="plant step of the batched tuner (default native)")
     ap.add_argument("--repeat", type=int, default=3, help="timed full runs (median quoted)")
     ap.add_argument("--quick", action="store_true",
                     help="baseline on the first iteration's swarm only, scaled to 40")
     args = ap.parse_args()
 
     robot, sc = load_robot("arm3dof"), load_scenario("step")
+    if args.backend == "native":
+        from arm3dof.dynamics import Dynamics
+
+        if Dynamics(robot).native_plant(compile_if_missing=True) is None:
+            raise SystemExit("the native plant step could not be built; try --backend numpy")
     lo, hi = default_bounds("stsmc", robot)
     cfg = TuneConfig("stsmc", "step", 50, 40, 0, tuple(lo), tuple(hi), 0.05)
     evals = cfg.swarm * cfg.iters * round(sc.duration / sc.h) * 4 * sc.substeps
 
     times, rec = [], None
     for _ in range(args.repeat):
-        rec = RecordingObjective(robot, sc, "stsmc", cfg.w, threads=args.threads)
+        rec = RecordingObjective(robot, sc, "stsmc", cfg.w, threads=args.threads,
+                                 backend=args.backend)
         t0 = time.perf_counter()
         result = tune(rec, cfg)
         times.append(time.perf_counter() - t0)
     assert rec is not None
     t_batch = statistics.median(times)
 
+    # the same 2,000 gain vectors through the NumPy plant step (batched) ...
+    numpy_obj = Objective(robot, sc, "stsmc", cfg.w, threads=args.threads, backend="numpy")
+    t0 = time.perf_counter()
+    numpy_costs = [numpy_obj(X) for X in rec.swarms]
+    t_numpy = time.perf_counter() - t0
+
+    # ... and through the straightforward per-particle loop
     swarms = rec.swarms[:1] if args.quick else rec.swarms
     model = robot.model
     data = model.createData()
     t0 = time.perf_counter()
     base = [np.array([baseline_cost(model, data, x, sc, cfg.w) for x in X]) for X in swarms]
     t_base = time.perf_counter() - t0
-    scale = len(rec.swarms) / len(swarms)
-    t_base_full = t_base * scale
+    t_base_full = t_base * len(rec.swarms) / len(swarms)
 
-    ours = np.concatenate(rec.costs[: len(swarms)])
     theirs = np.concatenate(base)
-    finite = np.isfinite(ours) & np.isfinite(theirs)
-    rel = np.abs(ours[finite] - theirs[finite]) / np.abs(theirs[finite])
-    same_inf = np.array_equal(np.isinf(ours), np.isinf(theirs))
+    k = theirs.size
 
-    print(f"machine: {os.cpu_count()} cores; Pinocchio {pin.__version__}; threads {args.threads}")
+    def agreement(ours: np.ndarray) -> str:
+        both_inf = np.isinf(ours) & np.isinf(theirs)
+        close = both_inf | (np.abs(ours - theirs) <= 1e-9 * np.abs(theirs))
+        finite = np.isfinite(ours) & np.isfinite(theirs)
+        rel = np.abs(ours[finite] - theirs[finite]) / np.abs(theirs[finite])
+        return (f"{close.sum()}/{k} equal to 1e-9 (max relative difference "
+                f"{rel.max():.1e}, median {np.median(rel):.1e}; diverged-or-not differs for "
+                f"{int((np.isinf(ours) != np.isinf(theirs)).sum())})")
+
+    print(f"machine: {os.cpu_count()} cores; Pinocchio {pin.__version__}; threads "
+          f"{args.threads}")
     print(f"work: {cfg.swarm * cfg.iters} simulations, {evals:,} forward-dynamics evaluations")
-    print(f"batched tuner, full run: median {t_batch:.2f} s over {args.repeat} "
-          f"(runs: {', '.join(f'{t:.2f}' for t in times)}); best J = {result.cost:.6f}")
-    label = "first iteration, scaled x40" if args.quick else "full run"
+    print(f"batched tuner, native plant step: median {t_batch:.2f} s over {args.repeat} runs "
+          f"({', '.join(f'{t:.2f}' for t in times)}); best J = {result.cost:.6f}")
+    print(f"batched, NumPy plant step (same gain vectors): {t_numpy:.2f} s")
+    label = "first iteration, scaled x40" if args.quick else "all 2,000"
     print(f"per-particle loop ({label}): {t_base_full:.2f} s")
-    print(f"speed-up: {t_base_full / t_batch:.1f}x")
-    print(f"per forward-dynamics evaluation: batched {t_batch / evals * 1e9:.0f} ns, "
-          f"per-particle {t_base_full / evals * 1e9:.0f} ns")
-    print(f"costs: {finite.sum()} finite compared, max relative difference {rel.max():.2e}; "
-          f"diverged particles agree: {same_inf}")
+    print(f"speed-up over the per-particle loop: native {t_base_full / t_batch:.1f}x, "
+          f"NumPy {t_base_full / t_numpy:.1f}x")
+    print(f"per forward-dynamics evaluation: native {t_batch / evals * 1e9:.0f} ns, NumPy "
+          f"{t_numpy / evals * 1e9:.0f} ns, per-particle {t_base_full / evals * 1e9:.0f} ns")
+    n_sw = len(swarms)
+    print("costs vs the per-particle loop:")
+    print(f"  NumPy batch:  {agreement(np.concatenate(numpy_costs[:n_sw]))}")
+    print(f"  native batch: {agreement(np.concatenate(rec.costs[:n_sw]))}")
+    print("(the native step's rounding differs from Pinocchio's ABA at 1e-16; sign-law Coulomb "
+          "friction at rest and near-unstable particles amplify that)")
 
 
 if __name__ == "__main__":

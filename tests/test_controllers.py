@@ -175,6 +175,17 @@ def test_vector_round_trip(dyn, name):
                                   x[2:3])
 
 
+@pytest.mark.parametrize("name", sorted(CLASSES))
+def test_per_joint_vector_round_trip(dyn, name):
+    cls = CLASSES[name]
+    assert cls.vector_layout(3, per_joint=True) == [(g, 3) for g in cls.gain_names]
+    assert cls.vector_size(3, per_joint=True) == 9
+    x = np.random.default_rng(3).uniform(0.1, 20.0, (4, 9))
+    ctrl = cls(dyn, cls.gains_from_vector(x, 3, per_joint=True))
+    np.testing.assert_array_equal(ctrl.gains_as_vector(per_joint=True), x)
+    np.testing.assert_array_equal(ctrl.gains[cls.gain_names[1]], x[:, 3:6])
+
+
 def test_vector_order_is_name_by_name():
     x = np.arange(9.0)
     g = STSMC.gains_from_vector(x, 3)
@@ -265,6 +276,21 @@ def test_pid_integral_is_trapezoidal_by_hand(dyn):
     ctrl.reset(h)  # a reset clears the integral and the previous sample
     u, _ = ctrl.compute(q, np.zeros((1, 3)), q[0] - 1.0, ZERO, ZERO, False)
     np.testing.assert_allclose(dyn.gravity(q) - u, [[0.05, 0.1, 0.15]], rtol=1e-12)
+
+
+def test_position_error_wraps_on_continuous_joints(dyn):
+    """With joint 1 marked continuous, an error of 2π − 0.1 rad is −0.1 rad."""
+    ctrl = PID(dyn, {"kp": 10.0, "ki": 0.0, "kd": 0.0})
+    q = np.array([[5.0, 1.0, 1.0]])
+    q_ref = q[0] - np.array([2 * np.pi - 0.1, 2 * np.pi - 0.1, 0.3])
+    ctrl.reset(0.01, wrap=np.array([True, False, False]))
+    u, _ = ctrl.compute(q, np.zeros((1, 3)), q_ref, ZERO, ZERO, False)
+    e = np.array([[-0.1, 2 * np.pi - 0.1, 0.3]])
+    np.testing.assert_allclose(u, dyn.gravity(q) - 10.0 * e, rtol=1e-12, atol=1e-12)
+    ctrl.reset(0.01)  # no wrap: the plain difference
+    u, _ = ctrl.compute(q, np.zeros((1, 3)), q_ref, ZERO, ZERO, False)
+    e = np.array([[2 * np.pi - 0.1, 2 * np.pi - 0.1, 0.3]])
+    np.testing.assert_allclose(u, dyn.gravity(q) - 10.0 * e, rtol=1e-12, atol=1e-12)
 
 
 def test_pid_torque_by_hand(dyn):

@@ -31,15 +31,16 @@ def first_order(tau: float, dt: float, duration: float) -> tuple[np.ndarray, np.
     return t, 1.0 - np.exp(-t / tau)
 
 
-def tiny_result(t, e, u, diverged=None, q_ref=None) -> SimResult:
+def tiny_result(t, e, u, diverged=None, q_ref=None, v_ref=None) -> SimResult:
     """A hand-made SimResult (B, T, n) with q = e + q_ref."""
     e, u = np.asarray(e, dtype=float), np.asarray(u, dtype=float)
     B, T, n = e.shape
     q_ref = np.zeros((T, n)) if q_ref is None else np.asarray(q_ref, dtype=float)
+    v_ref = np.zeros((T, n)) if v_ref is None else np.asarray(v_ref, dtype=float)
     diverged = np.zeros(B, dtype=bool) if diverged is None else np.asarray(diverged)
     return SimResult(
         t=np.asarray(t, dtype=float), q=e + q_ref[None], v=np.zeros_like(e), u=u,
-        q_ref=q_ref, v_ref=np.zeros((T, n)), a_ref=np.zeros((T, n)), e=e, s=None,
+        q_ref=q_ref, v_ref=v_ref, a_ref=np.zeros((T, n)), e=e, s=None,
         diverged=diverged, diverged_at=np.where(diverged, t[-1], np.nan),
         joint_names=tuple(f"j{i + 1}" for i in range(n)),
     )
@@ -241,6 +242,29 @@ def test_run_metrics_collects_the_figures():
     assert math.isnan(m.step[1].settling_time)  # joint 2 ends 0.25 away from its target
     d = m.as_dict()
     assert d["cost"] == m.cost and d["step"][0]["rise_time"] == m.step[0].rise_time
+
+
+def test_run_metrics_of_a_setpoint_change_use_the_last_segment():
+    """Reference 0 -> 1 at t = 2: the figures of y = 0, 0.5, 1.2, 1.0 from t = 2 on."""
+    t = np.arange(6.0)
+    q_ref = np.array([[0.0], [0.0], [1.0], [1.0], [1.0], [1.0]])
+    q = np.array([[[0.3], [0.0], [0.0], [0.5], [1.2], [1.0]]])
+    res = tiny_result(t, q - q_ref[None], np.zeros_like(q), q_ref=q_ref)
+    (info,) = run_metrics(res).step
+    assert info.rise_time == pytest.approx(1 + 0.4 / 0.7 - 0.2)
+    assert info.settling_time == pytest.approx(2 + 0.18 / 0.2)  # relative to the jump
+    assert info.overshoot == pytest.approx(20.0) and info.undershoot == 0.0
+    assert info.peak == 1.2 and info.peak_time == 4.0  # absolute
+
+
+def test_run_metrics_of_a_moving_reference_have_no_step_figures():
+    t = np.arange(4.0)
+    q_ref = np.array([[0.0], [0.1], [0.2], [0.3]])
+    res = tiny_result(t, np.zeros((1, 4, 1)) + 0.01, np.ones((1, 4, 1)), q_ref=q_ref,
+                      v_ref=np.full((4, 1), 0.1))
+    m = run_metrics(res)
+    assert all(math.isnan(x) for x in dataclasses.astuple(m.step[0]))
+    assert m.iae == pytest.approx((0.03,)) and math.isfinite(m.cost)
 
 
 # -- on the simulator ---------------------------------------------------------------------

@@ -374,3 +374,29 @@ def test_seed_override_changes_only_unseeded_noise(tmp_path, robot):
     user = load_scenario(write(tmp_path, FULL_TOML))  # seed = 7 in the file wins
     assert user.with_options(seed=5).disturbance.noise.seed == 7
     assert load_scenario(write(tmp_path, FULL_TOML), seed=5).disturbance.noise.seed == 7
+
+
+# -- another arm --------------------------------------------------------------------------
+def test_for_robot_keeps_the_scenario_on_the_thesis_arms(robot):
+    sc = load_scenario("step")
+    assert sc.for_robot(robot) is sc
+    assert sc.for_robot(load_robot("arm3dof-rods")) is sc
+
+
+def test_for_robot_rebuilds_the_step_relative_to_the_start():
+    arm = load_robot("double_pendulum")
+    sc = load_scenario("step").for_robot(arm)
+    assert sc.n == arm.nv == 2 and sc.robot == "double_pendulum"
+    target = sc.reference.sample(np.array([0.0, sc.duration]))[0]
+    np.testing.assert_allclose(target, [np.add(sc.q0, 0.3)] * 2)  # step.toml: offset 0.3
+    assert sc.friction is None  # the thesis's coefficients belong to its 5 kg links
+    assert sc.for_robot(arm) is sc
+    res = run_experiment(arm, sc.with_options(duration=2.0), ["smc"]).results["smc"]
+    assert not res.diverged.any() and res.q.shape[2] == 2
+
+
+def test_unknown_any_arm_key_is_named_when_used(tmp_path):
+    text = FULL_TOML + "\n[any_arm]\noffest = 0.5\n"
+    sc = load_scenario(write(tmp_path, text))
+    with pytest.raises(ConfigError, match="'offest'"):
+        sc.for_robot(load_robot("double_pendulum"))

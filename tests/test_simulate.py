@@ -21,6 +21,7 @@ from arm3dof.simulate import SimResult, simulate, time_grid
 from arm3dof.tuning import default_bounds
 
 CLASSES = {"pid": PID, "smc": SMC, "stsmc": STSMC}
+THESIS_ARM = load_robot("arm3dof")
 # the plant integrations: NumPy always; the native RK4 step if it is already compiled (it is
 # never compiled by these tests)
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
@@ -252,6 +253,22 @@ def test_friction_with_zero_coefficients_is_no_friction(dyn, step):
     np.testing.assert_array_equal(a.q, b.q)
 
 
+def test_wrapped_joint_takes_the_short_way_round(dyn, step):
+    """A step of 2π on a continuous joint is no step at all; unwrapped, the joint travels."""
+    target = np.array([5.0 + 2 * np.pi, 2.0, 3.0])
+    wrap = np.array([True, False, False])
+    kw = dict(duration=3.0, friction=None)
+    wrapped = simulate(dyn, thesis(dyn, "smc"), Step(target), np.array(step.q0), wrap=wrap, **kw)
+    assert not wrapped.diverged.any()
+    assert np.abs(wrapped.q[0, :, 0] - 5.0).max() < 1e-2
+    assert np.abs(wrapped.e[0, :, 0]).max() < 1e-2  # the recorded error is wrapped too
+    plain = simulate(dyn, thesis(dyn, "smc"), Step(target), np.array(step.q0),
+                     on_divergence="mark", **kw)
+    assert plain.e[0, 0, 0] == pytest.approx(-2 * np.pi)
+    assert np.nanmax(np.abs(plain.q[0, :, 0] - 5.0)) > 1.0  # sets off the long way round
+    np.testing.assert_allclose(wrapped.q[0, -1, 1:], target[1:], atol=0.02)
+
+
 # -- divergence ---------------------------------------------------------------------------
 def test_single_run_divergence_raises_naming_the_time(dyn, step):
     with pytest.raises(Diverged) as info:
@@ -353,7 +370,7 @@ def test_unknown_backend_is_a_config_error(dyn, step):
        u=st.lists(st.floats(0.0, 1.0), min_size=4 * 9, max_size=4 * 9))
 def test_gains_within_pso_bounds_give_finite_results_or_clean_divergence(dyn, name, u):
     cls = CLASSES[name]
-    lower, upper = default_bounds(name, 3)
+    lower, upper = default_bounds(name, THESIS_ARM)
     p = lower.size
     x = lower + (upper - lower) * np.asarray(u[: 4 * p]).reshape(4, p)
     sc = load_scenario("step").with_options(duration=2.0)

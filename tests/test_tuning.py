@@ -13,6 +13,7 @@ import pytest
 from arm3dof import load_robot, load_scenario, native
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError
+from arm3dof.gains import default_gains
 from arm3dof.scenarios import load_gains
 from arm3dof.tuning import (
     DEFAULT_ITERS,
@@ -26,6 +27,7 @@ from arm3dof.tuning import (
 )
 
 W = {"pid": 0.1, "smc": 0.05, "stsmc": 0.05}
+THESIS_ARM = load_robot("arm3dof")
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
     not native.is_built(), reason="the native plant step is not compiled"))]
 
@@ -42,7 +44,7 @@ def short():
 
 def config(name: str = "stsmc", *, swarm: int = 8, iters: int = 3, seed: int = 1,
            **kw) -> TuneConfig:
-    lower, upper = default_bounds(name, 3)
+    lower, upper = default_bounds(name, THESIS_ARM)
     return TuneConfig(controller=name, scenario="step", swarm=swarm, iters=iters, seed=seed,
                       lower=tuple(lower), upper=tuple(upper), w=W[name], **kw)
 
@@ -70,24 +72,43 @@ def interrupt_after(k: int):
 
 # -- bounds and configuration -------------------------------------------------------------
 def test_default_bounds_are_the_thesis_tables():
-    lo, hi = default_bounds("stsmc", 3)
+    lo, hi = default_bounds("stsmc", THESIS_ARM)
     np.testing.assert_array_equal(lo, [0, 0, 0, 0.1, 0.1, 0.1, 0, 0, 0])
     np.testing.assert_array_equal(hi, [25, 25, 25, 50, 50, 50, 20, 20, 20])
-    lo, hi = default_bounds("smc", 3)
+    lo, hi = default_bounds("smc", THESIS_ARM)
     np.testing.assert_array_equal(lo, [0] * 9)
     np.testing.assert_array_equal(hi, [20, 20, 20, 50, 50, 50, 20, 20, 20])
-    lo, hi = default_bounds("pid", 3)
+    lo, hi = default_bounds("pid", load_robot("arm3dof-rods"))
     np.testing.assert_array_equal(lo, [0.1, 0.1, 0.1])
     np.testing.assert_array_equal(hi, [30, 20, 20])
     assert DEFAULT_ITERS == {"stsmc": 40, "smc": 40, "pid": 20}
 
 
-def test_default_bounds_extend_to_more_joints():
-    lo, hi = default_bounds("stsmc", 6)
-    assert lo.size == get_controller("stsmc").vector_size(6) == 18
-    np.testing.assert_array_equal(lo, [0] * 6 + [0.1] * 6 + [0] * 6)
-    np.testing.assert_array_equal(hi, [25] * 6 + [50] * 6 + [20] * 6)
-    np.testing.assert_array_equal(default_bounds("pid", 6)[1], [30, 20, 20])  # shared gains
+@pytest.mark.parametrize("name", ["pid", "smc", "stsmc"])
+def test_default_bounds_for_another_arm_bracket_its_default_gains(name):
+    """Any other arm: per-joint gains (PID too), searched in [0.1, 10] x the defaults."""
+    arm = load_robot("double_pendulum")
+    q0 = arm.neutral()
+    lo, hi = default_bounds(name, arm, q0)
+    cls = get_controller(name)
+    assert lo.size == hi.size == cls.vector_size(arm.nv, per_joint=True) == 3 * arm.nv
+    assert np.all(lo > 0) and np.all(hi > lo)
+    np.testing.assert_allclose(hi, 100 * lo, rtol=1e-12)
+    g = default_gains(name, arm, q0)
+    centre = np.concatenate([g[k] for k in cls.gain_names])
+    np.testing.assert_allclose(np.sqrt(lo * hi), centre, rtol=1e-12)
+
+
+def test_tuning_another_arm_gives_per_joint_gains(robot):
+    arm = load_robot("double_pendulum")
+    sc = load_scenario("step").for_robot(arm).with_options(duration=1.0)
+    lo, hi = default_bounds("pid", arm, np.array(sc.q0))
+    cfg = TuneConfig("pid", "step", 4, 2, 0, tuple(lo), tuple(hi), 0.1)
+    res = tune(Objective(arm, sc, "pid", 0.1), cfg)
+    assert res.vector.shape == (6,)
+    assert {k: len(v) for k, v in res.gains.items()} == {"kp": 2, "ki": 2, "kd": 2}
+    assert np.all((res.vector >= lo) & (res.vector <= hi))
+    assert res.history[-1] <= res.history[0]
 
 
 @pytest.mark.parametrize("kw", [{"swarm": 1}, {"iters": 0}])
@@ -132,7 +153,7 @@ def test_bounds_must_fit_the_controller(robot, short):
 @pytest.mark.parametrize("name", ["pid", "smc", "stsmc"])
 def test_swarm_batch_costs_equal_each_particle_alone(robot, short, name, backend):
     """One batched simulation of the swarm == one simulation per particle, bit for bit."""
-    lower, upper = default_bounds(name, 3)
+    lower, upper = default_bounds(name, robot)
     x = lower + (upper - lower) * np.random.default_rng(11).random((12, lower.size))
     obj = Objective(robot, short, name, W[name], backend=backend)
     batch = obj(x)

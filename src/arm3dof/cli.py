@@ -134,6 +134,16 @@ def thesis_comparison(exp) -> str:
     return "\n".join(lines)
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"the seed must be >= 0, got {value}")
+    return value
+
+
 def _torque_limit(text: str) -> float | str:
     if text == "urdf":
         return text
@@ -182,6 +192,8 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     scenario = load_scenario(args.scenario, seed=args.seed).with_options(
         h=args.h, substeps=args.substeps, duration=args.duration
     )
+    names = ["openloop"] if scenario.open_loop else controllers
+    out = _out_dir(args, f"{scenario.name}-{'-'.join(names)}")
     t0 = time.perf_counter()
     exp = run_experiment(
         robot, scenario, controllers, gains=args.gains, law=args.law,
@@ -189,8 +201,6 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
         threads=args.threads,
     )
     elapsed = time.perf_counter() - t0
-    stem = f"{scenario.name}-{'-'.join(exp.results)}"
-    out = _out_dir(args, stem)
     stage = _Staging(out)
     try:
         write_outputs(exp, stage.dir, command=["arm3dof", *args.argv])
@@ -306,7 +316,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
     else:
         out = _out_dir(args, f"tune-{name}-{scenario.name}")
     out.mkdir(parents=True, exist_ok=True)
-    objective = Objective(robot, scenario, name, w, threads=args.threads)
+    backend = args.backend
+    if backend != "numpy":
+        from .dynamics import Dynamics
+
+        print("preparing the fast plant step (the first time on a machine: 1-2 minutes)",
+              file=sys.stderr)
+        if Dynamics(robot).native_plant(compile_if_missing=True) is None:
+            if backend == "native":
+                raise ConfigError("the fast plant step is not available (see the warning)")
+            print("falling back to the NumPy plant step", file=sys.stderr)
+            backend = "numpy"
+    objective = Objective(robot, scenario, name, w, threads=args.threads, backend=backend)
     ckpt = out / "checkpoint.npz"
     print(f"tuning {name.upper()} on {scenario.name}: swarm {config.swarm}, "
           f"{config.iters} iterations, seed {config.seed}, w = {w:g}, "
@@ -368,7 +389,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         "scenario": {"name": sc.name, "description": sc.description,
                      "duration": sc.duration, "h": sc.h, "substeps": sc.substeps,
                      "seed": sc.seed, "table": sc.data},
-        "threads": args.threads,
+        "threads": args.threads, "backend": backend,
     })
     if args.report:
         from .report import write_report
@@ -446,7 +467,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--h", type=float, help="control period [s] (scenario default 0.01)")
     p.add_argument("--substeps", type=int, help="RK4 steps per control period (default 1)")
     p.add_argument("--duration", type=float, help="simulated time [s] (scenario default)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the disturbance noise")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the disturbance noise")
     p.add_argument("--law", choices=("thesis", "full"), default="thesis",
                    help="sliding-mode law: the thesis's, or with the equivalent-control term")
     p.add_argument("--switching", choices=("tanh", "sign", "sat"), default="tanh",
@@ -487,10 +508,13 @@ def get_parser() -> argparse.ArgumentParser:
     _add_robot(p)
     p.add_argument("--swarm", type=int, default=50, help="particles (default 50)")
     p.add_argument("--iters", type=int, help="iterations (default 40; 20 for pid)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the swarm (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the swarm (default 0)")
     p.add_argument("--bounds", type=Path, help="TOML with lower = [...] and upper = [...]")
     p.add_argument("--w", type=float, help="torque weight of J (default 0.1 pid, 0.05 smc/stsmc)")
-    p.add_argument("--threads", type=int, default=2, help="Pinocchio threads (default 2)")
+    p.add_argument("--threads", type=int, default=2, help="threads (default 2)")
+    p.add_argument("--backend", choices=("auto", "native", "numpy"), default="auto",
+                   help="plant step: native (Pinocchio's ABA generated as C, built once), "
+                        "numpy, or auto (native if it can be built; default)")
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
@@ -503,7 +527,7 @@ def get_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="cross-check Pinocchio against the closed-form model")
     _add_robot(p)
     p.add_argument("--states", type=int, default=1000, help="random states (default 1000)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("report", help="write report.html for a run directory")

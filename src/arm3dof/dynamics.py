@@ -77,17 +77,17 @@ class Dynamics:
         pin.abaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, tau.T, out.T)
         return out
 
-    def native_plant(self):
-        """The native RK4 plant step for this model (see :mod:`arm3dof.native`), cached.
+    def native_plant(self, compile_if_missing: bool = False):
+        """The generated plant step for this model (:mod:`arm3dof.native`), or None.
 
-        Raises:
-            RuntimeError: the native library is not built.
-            ValueError: the model has a joint kind the native step does not handle.
+        Cached; ``compile_if_missing`` builds it now (minutes the first time on a machine).
         """
         if getattr(self, "_native", None) is None:
-            from .native import NativePlant
+            from . import native
 
-            self._native = NativePlant(self.model, self.threads)
+            if not native.available(self.model, compile_if_missing):
+                return None
+            self._native = native.NativePlant(self.model, self.threads)
         return self._native
 
     def aba_kernel(self, batch: int):

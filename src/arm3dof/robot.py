@@ -109,7 +109,7 @@ class Robot:
         locked_joints: joints removed from the URDF's model (held at their neutral value).
         continuous_joints: the URDF's continuous joints. They are simulated as unbounded
             revolute joints (angle in radians, ``nq = nv``); tracking errors on them are
-            wrapped to (−π, π], which is ``pin.difference`` on the circle.
+            wrapped to [−π, π), which is ``pin.difference`` on the circle.
     """
 
     name: str

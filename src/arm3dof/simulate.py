@@ -101,24 +101,18 @@ class SimResult:
 
 def _native_stepper(plant: Dynamics, backend: str, batch: int, fv, fs, smooth: bool,
                     eps: float):
-    """The native RK4 step if the backend asks for it and it can run, else None."""
+    """The generated plant step if the backend asks for it and it can run, else None."""
     if backend == "numpy":
         return None
     if backend not in ("auto", "native"):
         raise ConfigError(f"backend must be 'auto', 'numpy' or 'native', got {backend!r}")
-    from . import native
-
-    if not native.available(compile_if_missing=backend == "native"):
+    native = plant.native_plant(compile_if_missing=backend == "native")
+    if native is None:
         if backend == "native":
-            raise ConfigError("the native plant step could not be built (see the log)")
+            raise ConfigError("the fast (native) plant step is not available here; see the "
+                              "log, or use backend 'numpy'")
         return None
-    try:
-        return plant.native_plant().stepper(batch, fv, fs, smooth, eps,
-                                            threads=plant._threads(batch))
-    except ValueError as exc:
-        if backend == "native":
-            raise ConfigError(str(exc)) from None
-        return None
+    return native.stepper(batch, fv, fs, smooth, eps, threads=plant._threads(batch))
 
 
 def time_grid(duration: float, h: float) -> np.ndarray:
@@ -174,10 +168,12 @@ def simulate(
         max_speed: a joint speed beyond this [rad/s] counts as divergence.
         on_divergence: ``"raise"``, ``"mark"``, or ``"auto"`` (raise for B = 1, else mark).
         backend: the plant integration: ``"numpy"`` (Pinocchio's batched ABA between NumPy
-            RK4 stages), ``"native"`` (the same RK4 step in one C++ call per period,
-            :mod:`arm3dof.native`, compiled if needed), or ``"auto"`` (native if already
-            built and the model's joints allow it, else NumPy).
-        wrap: (n,) bool, joints whose error wraps to (−π, π] (continuous joints; see
+            RK4 stages, the reference), ``"native"`` (the same RK4 step generated as C from
+            Pinocchio's ABA for this model, :mod:`arm3dof.native`, built if needed), or
+            ``"auto"`` (native if already built for this model, else NumPy). The two agree
+            to rounding; a run near a discontinuity (sign friction at rest, a stability
+            boundary) can amplify that.
+        wrap: (n,) bool, joints whose error wraps to [−π, π) (continuous joints; see
             :meth:`~arm3dof.robot.Robot.wrap_mask`).
         scenario: a name recorded in the result.
         joint_names: recorded in the result.

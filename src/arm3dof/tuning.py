@@ -9,9 +9,9 @@ The swarm is pyswarms' ``GlobalBestPSO`` (star topology, ``nearest`` boundary ha
 checkpointing between iterations, so :func:`tune` runs the same iteration
 (``compute_pbest``, ``compute_gbest``, ``compute_velocity``, ``compute_position``) on the
 optimiser's own swarm, topology and handlers, one iteration at a time, saving a checkpoint
-after each. pyswarms draws from NumPy's global RNG and reconfigures the root logger (and
-writes ``report.log``) when built: both are contained here — the global RNG is swapped for a
-seeded state during each iteration and restored after, and the logger changes are undone.
+after each. pyswarms draws from NumPy's global RNG and reconfigures logging (and writes
+``report.log``) when built: both are contained here — the global RNG is swapped for a seeded
+state during each iteration and restored after, and its ``dictConfig`` call is suppressed.
 
 Defaults per controller (SPEC §4, Tables 5.1, 5.6, 5.11): bounds, swarm size 50, and 40
 iterations (20 for PID). The PSO coefficients are ``c1 = c2 = 1.49``, ``w = 0.72``
@@ -23,8 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -141,6 +139,8 @@ class TuneConfig:
     options: dict[str, float] = field(default_factory=lambda: dict(PSO_OPTIONS))
 
     def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"the seed must be an integer >= 0, got {self.seed!r}")
         if self.swarm < 2:
             raise ConfigError(f"the swarm needs at least 2 particles, got {self.swarm}")
         if self.iters < 1:
@@ -197,24 +197,20 @@ def _global_rng(state: dict[str, Any]) -> Iterator[None]:
 
 @contextmanager
 def _contained_pyswarms() -> Iterator[None]:
-    """Undo what building a pyswarms optimiser does to logging and the working directory."""
-    root = logging.getLogger()
-    handlers, level = list(root.handlers), root.level
-    cwd = os.getcwd()
-    with tempfile.TemporaryDirectory(prefix="arm3dof-pyswarms-") as tmp:
-        os.chdir(tmp)  # its report.log lands here and is deleted
-        try:
-            yield
-        finally:
-            os.chdir(cwd)
-            for h in list(root.handlers):
-                if h not in handlers:
-                    root.removeHandler(h)
-                    h.close()
-            for h in handlers:  # dictConfig removed (and closed) the user's handlers
-                if h not in root.handlers:
-                    root.addHandler(h)
-            root.setLevel(level)
+    """Keep pyswarms from reconfiguring logging while an optimiser is imported and built.
+
+    Its ``Reporter`` calls ``logging.config.dictConfig`` (which closes every existing
+    handler and adds a stream handler and a ``report.log`` file handler to the root logger);
+    that call is replaced by a no-op for the duration.
+    """
+    import logging.config
+
+    original = logging.config.dictConfig
+    logging.config.dictConfig = lambda *args, **kwargs: None  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        logging.config.dictConfig = original
 
 
 def _checkpoint_bytes(opt: Any, it: int, rng: dict[str, Any], history: list[float],

@@ -206,13 +206,13 @@ class Controller(ABC):
     def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
         """Clear the internal state (integrals) before a run with control period ``h`` [s].
 
-        ``wrap`` marks joints (continuous ones) whose position error wraps to (−π, π].
+        ``wrap`` marks joints (continuous ones) whose position error wraps to [−π, π).
         """
         self.h = float(h)
         self.wrap = None if wrap is None or not np.any(wrap) else np.asarray(wrap, dtype=bool)
 
     def error(self, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-        """Position error ``e = q − q_ref`` [rad], wrapped on continuous joints, (B, n)."""
+        """Position error ``e = q − q_ref`` [rad], wrapped to [−π, π) on continuous joints."""
         e = q - q_ref
         if self.wrap is not None:
             e[:, self.wrap] = np.remainder(e[:, self.wrap] + np.pi, 2 * np.pi) - np.pi

@@ -99,8 +99,8 @@ def _joints(x: Any, where: str) -> tuple[int, ...]:
 
 
 def _integer(x: Any, where: str) -> int:
-    if isinstance(x, bool) or not isinstance(x, int):
-        raise ConfigError(f"{where} must be an integer, got {x!r}")
+    if isinstance(x, bool) or not isinstance(x, int) or x < 0:
+        raise ConfigError(f"{where} must be an integer >= 0, got {x!r}")
     return x
 
 
@@ -248,7 +248,7 @@ class Scenario:
                 "disturbance", {}
             ).get("noise", {}):
                 dist = replace(dist, noise=replace(noise, seed=int(seed)))
-            out = replace(out, seed=int(seed), disturbance=dist)
+            out = replace(out, seed=_integer(seed, "seed"), disturbance=dist)
         return out
 
 
@@ -346,6 +346,8 @@ def _disturbance(table: Any, seed: int) -> Disturbance:
 def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenario:
     """Validate a scenario table (as read from TOML)."""
     _keys(data, _TOP, f"scenario {name!r}")
+    _keys(data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
+    seed = _integer(seed, "seed")
     initial = _keys(data.get("initial", {}), _SECTIONS["initial"], "[initial]")
     if "q" not in initial:
         raise ConfigError(f"scenario {name!r}: [initial] needs q (the initial positions [rad])")
