@@ -266,17 +266,12 @@ def test_usage_errors_exit_2_without_traceback(argv, words):
         assert w in last, (w, last)
 
 
-SEED_BUG = ("BUG: a negative --seed reaches NumPy (PCG64 / RandomState) and escapes as a "
-            "ValueError traceback instead of exit 2 or 3")
-
-
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
 @pytest.mark.parametrize("argv", [["run", "disturbance"], ["tune", "pid", "--swarm", "4",
                                                             "--iters", "1"]])
 def test_negative_seed_is_a_clear_error(tmp_path, no_figures, argv):
     out = tmp_path / "o"
     code, _, err = cli([*argv, "--seed", "-1", "--duration", "0.5", "--out", str(out)])
-    assert code in (2, 3)
+    assert code == 2  # argparse rejects it before anything runs
     assert "Traceback" not in err and "seed" in lines(err)[-1]
 
 

@@ -135,13 +135,20 @@ def test_load_by_path_equals_load_by_name():
 
 
 def test_user_urdf_with_revolute_and_continuous_joints(tmp_path):
-    """A path URDF: revolute (nq 1) and continuous (nq 2: cos, sin) joints, stem as name."""
+    """A path URDF: revolute and continuous joints, stem as name.
+
+    The continuous joint (nq 2 in Pinocchio: cos, sin) becomes an unbounded revolute joint,
+    so nq = nv, and its error wraps.
+    """
     joints = joint("j1", "revolute", "base", "a") + joint("j2", "continuous", "a", "b", False)
     path = write(tmp_path, urdf_text(joints), "two_link.urdf")
     robot = load_robot(urdf=path)
     assert robot.name == "two_link"
     assert robot.joint_names == ["j1", "j2"]
-    assert (robot.nq, robot.nv) == (3, 2)
+    assert (robot.nq, robot.nv) == (2, 2)
+    assert robot.continuous_joints == ("j2",)
+    assert robot.wrap_mask().tolist() == [False, True]
+    assert np.isinf(robot.lower[1]) and np.isinf(robot.upper[1])
     assert robot.tool_frame == "b"
 
 

@@ -273,11 +273,6 @@ def test_bad_disturbance_values_fail_by_the_time_it_runs(tmp_path, robot, old, n
         run_experiment(robot, sc.with_options(duration=0.1), ["pid"])
 
 
-SEED_BUG = ("BUG: a negative noise seed loads, then NumPy's PCG64 raises a plain ValueError "
-            "('expected non-negative integer') in simulate")
-
-
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
 @pytest.mark.parametrize("how", ["file", "argument"])
 def test_negative_noise_seed_is_a_config_error(tmp_path, robot, how):
     with pytest.raises(ConfigError, match="seed"):
@@ -395,8 +390,7 @@ def test_for_robot_rebuilds_the_step_relative_to_the_start():
     assert not res.diverged.any() and res.q.shape[2] == 2
 
 
-def test_unknown_any_arm_key_is_named_when_used(tmp_path):
+def test_unknown_any_arm_key_is_named_when_loaded(tmp_path):
     text = FULL_TOML + "\n[any_arm]\noffest = 0.5\n"
-    sc = load_scenario(write(tmp_path, text))
     with pytest.raises(ConfigError, match="'offest'"):
-        sc.for_robot(load_robot("double_pendulum"))
+        load_scenario(write(tmp_path, text))

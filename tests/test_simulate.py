@@ -22,10 +22,11 @@ from arm3dof.tuning import default_bounds
 
 CLASSES = {"pid": PID, "smc": SMC, "stsmc": STSMC}
 THESIS_ARM = load_robot("arm3dof")
-# the plant integrations: NumPy always; the native RK4 step if it is already compiled (it is
-# never compiled by these tests)
+# The native step is built here if it is not cached (1-2 minutes the first time on a
+# machine); it is only skipped where it cannot be built (no casadi or no compiler).
+NATIVE = native.available(load_robot("arm3dof").model, compile_if_missing=True)
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
-    not native.is_built(), reason="the native plant step is not compiled"))]
+    not NATIVE, reason="the native plant step cannot be built here (see the log)"))]
 # a PID whose derivative gain makes RK4 at h = 0.01 s blow up within a few periods
 DIVERGING_KD = 2000.0
 
@@ -349,7 +350,7 @@ def test_batch_equals_runs_alone(dyn, name, backend):
             np.testing.assert_array_equal(getattr(res, attr)[b], getattr(alone, attr)[0])
 
 
-@pytest.mark.skipif(not native.is_built(), reason="the native plant step is not compiled")
+@pytest.mark.skipif(not NATIVE, reason="the native plant step cannot be built here")
 @pytest.mark.parametrize("name", sorted(CLASSES))
 def test_native_and_numpy_plants_agree(dyn, name):
     sc = load_scenario("disturbance")

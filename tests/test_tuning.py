@@ -28,8 +28,11 @@ from arm3dof.tuning import (
 
 W = {"pid": 0.1, "smc": 0.05, "stsmc": 0.05}
 THESIS_ARM = load_robot("arm3dof")
+# The native step is built here if it is not cached (1-2 minutes the first time on a
+# machine); it is only skipped where it cannot be built (no casadi or no compiler).
+NATIVE = native.available(load_robot("arm3dof").model, compile_if_missing=True)
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
-    not native.is_built(), reason="the native plant step is not compiled"))]
+    not NATIVE, reason="the native plant step cannot be built here (see the log)"))]
 
 
 @pytest.fixture(scope="module")
@@ -86,14 +89,14 @@ def test_default_bounds_are_the_thesis_tables():
 
 @pytest.mark.parametrize("name", ["pid", "smc", "stsmc"])
 def test_default_bounds_for_another_arm_bracket_its_default_gains(name):
-    """Any other arm: per-joint gains (PID too), searched in [0.1, 10] x the defaults."""
+    """Any other arm: per-joint gains (PID too), searched in [0.2, 5] x the defaults."""
     arm = load_robot("double_pendulum")
     q0 = arm.neutral()
     lo, hi = default_bounds(name, arm, q0)
     cls = get_controller(name)
     assert lo.size == hi.size == cls.vector_size(arm.nv, per_joint=True) == 3 * arm.nv
     assert np.all(lo > 0) and np.all(hi > lo)
-    np.testing.assert_allclose(hi, 100 * lo, rtol=1e-12)
+    np.testing.assert_allclose(hi, 25 * lo, rtol=1e-12)
     g = default_gains(name, arm, q0)
     centre = np.concatenate([g[k] for k in cls.gain_names])
     np.testing.assert_allclose(np.sqrt(lo * hi), centre, rtol=1e-12)
@@ -117,14 +120,9 @@ def test_config_rejects_tiny_runs(kw):
         config(**kw)
 
 
-SEED_BUG = ("BUG: TuneConfig accepts a negative seed; tune() then fails in NumPy's PCG64 "
-            "with a plain ValueError, not a ConfigError")
-
-
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=SEED_BUG)
-def test_negative_seed_is_a_config_error(robot, short):
+def test_negative_seed_is_a_config_error():
     with pytest.raises(ConfigError, match="seed"):
-        tune(objective(robot, short), config(seed=-1, iters=1))
+        config(seed=-1, iters=1)
 
 
 def test_config_rejects_bad_bounds():
@@ -298,12 +296,6 @@ def test_root_logger_handlers_are_unchanged(robot, short):
         root.removeHandler(mine)
 
 
-LOG_BUG = ("BUG: building pyswarms' GlobalBestPSO runs logging.config.dictConfig, which "
-           "closes every existing handler; _contained_pyswarms puts the root's handlers back "
-           "but a FileHandler opened with mode='w' stays closed and drops every later record")
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=LOG_BUG)
 def test_file_handlers_keep_writing_after_tune(robot, short, tmp_path):
     root, named = logging.getLogger(), logging.getLogger("arm3dof.test.user")
     to_root = logging.FileHandler(tmp_path / "root.log", mode="w")

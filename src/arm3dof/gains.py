@@ -19,7 +19,8 @@ pendulum, Kinova, xArm7, Z1 and SO-100 (no friction) and counting joints that se
 Using ``(M⁻¹)_jj`` rather than ``M_jj`` keeps the discrete loop stable: RK4 at h = 0.01 s
 diverges once a derivative gain times ``(M⁻¹)_jj`` times ``h`` passes about 2.8, and
 ``Kd (M⁻¹)_jj h = 2ζ ωn h = 0.3`` here. These are starting points: ``arm3dof tune`` finds
-better ones, searching ``[0.1, 10] ×`` these values.
+better ones, searching ``[0.2, 5] ×`` these values (at 5 × the derivative-like gains,
+``Kd (M⁻¹)_jj h`` is 1.5, still inside RK4's stability limit).
 """
 
 from __future__ import annotations
@@ -58,9 +59,9 @@ def default_gains(controller: str, robot: Robot, q0: np.ndarray,
 
 def tuning_bounds(controller: str, robot: Robot, q0: np.ndarray,
                   wn: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
-    """PSO bounds for a robot without thesis bounds: ``[0.1, 10] ×`` the default gains,
+    """PSO bounds for a robot without thesis bounds: ``[0.2, 5] ×`` the default gains,
     flattened in the controller's per-joint vector order."""
     cls = get_controller(controller)
     g = default_gains(controller, robot, q0, wn)
     x = np.concatenate([np.asarray(g[name]) for name in cls.gain_names])
-    return 0.1 * x, 10.0 * x
+    return 0.2 * x, 5.0 * x

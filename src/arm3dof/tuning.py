@@ -67,7 +67,7 @@ PSO_OPTIONS: dict[str, float] = {"c1": 1.49, "c2": 1.49, "w": 0.72}
 
 def default_bounds(controller: str, robot: Robot,
                    q0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """PSO bounds: the thesis's for the thesis arm, else ``[0.1, 10] ×`` the mass-matrix
+    """PSO bounds: the thesis's for the thesis arm, else ``[0.2, 5] ×`` the mass-matrix
     default gains at ``q0`` (:func:`arm3dof.gains.tuning_bounds`, per joint)."""
     cls = get_controller(controller)
     if robot.is_thesis_arm():
@@ -298,6 +298,8 @@ def tune(
             swarm.current_cost = cost
             swarm.pbest_pos, swarm.pbest_cost = compute_pbest(swarm)
             swarm.best_pos, swarm.best_cost = opt.top.compute_gbest(swarm)
+            if np.size(swarm.best_pos) == 0:  # no finite cost yet: follow the first particle
+                swarm.best_pos = swarm.pbest_pos[int(np.argmin(swarm.pbest_cost))].copy()
             swarm.velocity = opt.top.compute_velocity(swarm, opt.velocity_clamp, opt.vh,
                                                       opt.bounds)
             swarm.position = opt.top.compute_position(swarm, opt.bounds, opt.bh)

@@ -263,7 +263,8 @@ def _start_configuration(robot: Robot, spec: Any) -> np.ndarray:
     if spec == "middle":
         lo, hi = robot.lower, robot.upper
         ok = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
-        return np.where(ok, 0.5 * (lo + hi), robot.neutral())
+        mid = 0.5 * (np.where(ok, lo, 0.0) + np.where(ok, hi, 0.0))
+        return np.where(ok, mid, robot.neutral())
     if spec == "neutral":
         return robot.neutral()
     if isinstance(spec, str):
