@@ -135,8 +135,9 @@ def main() -> None:
 
     def agreement(ours: np.ndarray) -> str:
         both_inf = np.isinf(ours) & np.isinf(theirs)
-        close = both_inf | (np.abs(ours - theirs) <= 1e-9 * np.abs(theirs))
         finite = np.isfinite(ours) & np.isfinite(theirs)
+        close = both_inf.copy()
+        close[finite] = np.abs(ours[finite] - theirs[finite]) <= 1e-9 * np.abs(theirs[finite])
         rel = np.abs(ours[finite] - theirs[finite]) / np.abs(theirs[finite])
         return (f"{close.sum()}/{k} equal to 1e-9 (max relative difference "
                 f"{rel.max():.1e}, median {np.median(rel):.1e}; diverged-or-not differs for "
