@@ -99,6 +99,10 @@ def metrics_table(exp) -> str:
             f"{'TV(u) [N·m/s]':>13}")
     lines.append(head)
     lines.append("-" * len(head))
+    limited = any(any(x > 0 for x in m.saturated) for m in exp.metrics.values())
+    if limited:
+        lines[0] += f" {'at limit [s]':>12}"
+        lines[1] = "-" * len(lines[0])
     for name, m in exp.metrics.items():
         for j, (jn, st) in enumerate(zip(m.joint_names, m.step, strict=True)):
             lines.append(
@@ -106,6 +110,7 @@ def metrics_table(exp) -> str:
                 f"{_fmt(st.settling_time):>10} {_fmt(st.overshoot, 3):>9} "
                 f"{_fmt(st.undershoot, 3):>9} {_fmt(m.iae[j]):>11} {_fmt(m.peak_torque[j], 2):>13} "
                 f"{_fmt(m.chattering[j], 1):>13}"
+                + (f" {_fmt(m.saturated[j], 2):>12}" if limited else "")
             )
         lines.append(f"{'':<10} cost J (4.25), w = {m.w:g}: {_fmt(m.cost)}")
     return "\n".join(lines)
@@ -234,12 +239,12 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     elif robot.is_thesis_arm() and sc.name == "step":
         from .thesis import THESIS_STEP
 
-        for name in exp.metrics:
-            if name in THESIS_STEP:
-                settle = " / ".join(f"{row[1]:.4f}" for row in THESIS_STEP[name])
-                print(f"the thesis reports for {name.upper()}: settling {settle} s "
-                      f"(`arm3dof compare step` sets all figures side by side; "
-                      f"docs/reproduction.md explains the differences)")
+        parts = [f"{name.upper()} " + " / ".join(f"{row[1]:.4f}" for row in THESIS_STEP[name])
+                 for name in exp.metrics if name in THESIS_STEP]
+        if parts:
+            print(f"the thesis reports settling times [s]: {'; '.join(parts)} "
+                  "(`arm3dof compare step` sets all figures side by side; "
+                  "docs/reproduction.md explains the differences)")
     print()
     print(f"wrote {out}/")
     names = ["trajectory.csv", "metrics.json", "manifest.json", *[p.name for p in figures]]
@@ -556,3 +561,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("arm3dof: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `arm3dof compare step | head`
+        sys.stderr.close()
+        return 0

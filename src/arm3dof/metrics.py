@@ -31,6 +31,7 @@ __all__ = [
     "iae",
     "peak_torque",
     "run_metrics",
+    "saturated_time",
     "step_info",
 ]
 
@@ -56,6 +57,7 @@ class RunMetrics:
     iae: tuple[float, ...]  # ∫|e| dt per joint [rad·s]
     peak_torque: tuple[float, ...]  # max |u| per joint [N·m]
     chattering: tuple[float, ...]  # total variation of u per second, per joint [N·m/s]
+    saturated: tuple[float, ...]  # time spent at the torque limit, per joint [s]
     cost: float  # J of (4.25)
     w: float  # its torque weight
     diverged: bool
@@ -181,6 +183,17 @@ def _last_step_start(res: SimResult) -> int | None:
     return int(jumps[-1] + 1) if jumps.size else 0
 
 
+def saturated_time(res: SimResult) -> np.ndarray:
+    """Time each joint's torque spends at its limit [s], shape (B, n); zeros without limits.
+
+    Counts the control periods whose held torque is at the limit (to 1e-12 relative).
+    """
+    if res.torque_limit is None:
+        return np.zeros((res.u.shape[0], res.u.shape[2]))
+    at = np.abs(res.u[:, :-1]) >= np.asarray(res.torque_limit) * (1 - 1e-12)
+    return at.sum(axis=1) * res.h
+
+
 def run_metrics(res: SimResult, w: float = 0.05, b: int = 0) -> RunMetrics:
     """All metrics of run ``b`` of ``res``.
 
@@ -207,6 +220,7 @@ def run_metrics(res: SimResult, w: float = 0.05, b: int = 0) -> RunMetrics:
         iae=tuple(float(x) for x in iae(res)[b]),
         peak_torque=tuple(float(x) for x in peak_torque(res)[b]),
         chattering=tuple(float(x) for x in chattering(res)[b]),
+        saturated=tuple(float(x) for x in saturated_time(res)[b]),
         cost=float(cost_j(res, w)[b]),
         w=w,
         diverged=bool(res.diverged[b]),

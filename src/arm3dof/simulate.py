@@ -56,6 +56,7 @@ class SimResult:
         controller: name of the controller law.
         scenario: name of the scenario.
         h: control period [s].
+        torque_limit: the controller's saturation per joint [N·m], or None.
     """
 
     t: np.ndarray
@@ -74,6 +75,7 @@ class SimResult:
     scenario: str = ""
     h: float = 0.01
     config: dict = field(default_factory=dict)
+    torque_limit: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("t", "q", "v", "u", "q_ref", "v_ref", "a_ref", "e", "s", "diverged",
@@ -96,6 +98,7 @@ class SimResult:
             s=None if self.s is None else self.s[sl], diverged=self.diverged[sl],
             diverged_at=self.diverged_at[sl], joint_names=self.joint_names,
             controller=self.controller, scenario=self.scenario, h=self.h, config=self.config,
+            torque_limit=self.torque_limit,
         )
 
 
@@ -317,4 +320,5 @@ def simulate(
         t=t, q=q_out, v=v_out, u=u_out, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, e=e_out,
         s=s_out, diverged=diverged, diverged_at=diverged_at,
         joint_names=tuple(joint_names), controller=controller.name, scenario=scenario, h=h,
+        torque_limit=controller.torque_limit,
     )

@@ -64,6 +64,7 @@ class Controller(ABC):
         switching: ``"sign"``, ``"tanh"`` (``tanh(s/eps)``) or ``"sat"``.
         eps: boundary-layer width of tanh/sat [rad/s]; default ``default_eps``.
         torque_limit: per-joint saturation ``|u| <= limit`` [N·m], scalar or ``(n,)``.
+        anti_windup: with torque limits, stop integrating while saturated (default True).
 
     Raises:
         InvalidGains: a gain is missing, unknown, of the wrong shape, non-finite or negative;
@@ -88,8 +89,10 @@ class Controller(ABC):
         switching: Switching = "tanh",
         eps: float | None = None,
         torque_limit: GainArray | None = None,
+        anti_windup: bool = True,
     ) -> None:
         self.model = model
+        self.anti_windup = bool(anti_windup)
         self.n = model.nv
         unknown = sorted(set(gains) - set(self.gain_names))
         missing = [g for g in self.gain_names if g not in gains]
@@ -236,6 +239,19 @@ class Controller(ABC):
         if self.torque_limit is not None:
             np.clip(u, -self.torque_limit, self.torque_limit, out=u)
         return u
+
+    def winding_up(self, u: np.ndarray, d_integral: np.ndarray) -> np.ndarray | None:
+        """Anti-windup by conditional integration (clamping), (B, n) bool or None.
+
+        True where the unsaturated torque ``u`` is beyond its limit and this step's change of
+        the integral term's torque ``d_integral`` pushes it further out: the integrator
+        update is then skipped for that run and joint, so the integral cannot wind up while
+        the actuator saturates. None without torque limits.
+        """
+        if self.torque_limit is None or not self.anti_windup:
+            return None
+        beyond = np.abs(u) > self.torque_limit
+        return beyond & (np.sign(d_integral) == np.sign(u))
 
     @abstractmethod
     def compute(

@@ -23,6 +23,7 @@ class OpenLoop(Controller):
         self.gains = {}
         self.h = 0.01
         self.wrap = None
+        self.anti_windup = False
         self._zeros = np.zeros((batch, self.n))
 
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]

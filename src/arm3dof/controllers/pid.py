@@ -1,7 +1,9 @@
 """PID with model feed-forward (4.22): ``u = u_ff − Kp∘e − Kd∘ė − Ki∘∫e dt``.
 
 The integral uses the trapezoid rule as the appendix code does, starting from a zero
-previous sample: ``z_k = z_{k−1} + h/2 (e_k + e_{k−1})`` with ``e_{−1} = 0``.
+previous sample: ``z_k = z_{k−1} + h/2 (e_k + e_{k−1})`` with ``e_{−1} = 0``. With torque
+limits, an update that would push a saturated torque further out is skipped (anti-windup
+by conditional integration, :meth:`Controller.winding_up`).
 """
 
 from __future__ import annotations
@@ -36,9 +38,14 @@ class PID(Controller):
     def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
         e = self.error(q, q_ref)
         ed = v - v_ref
-        self._z += 0.5 * self.h * (e + self._e_prev)
+        dz = 0.5 * self.h * (e + self._e_prev)
+        self._z += dz
         self._e_prev = e
         g = self.gains
         u = self.feedforward(q, v, v_ref, a_ref, moving)
         u -= g["kp"] * e + g["kd"] * ed + g["ki"] * self._z
+        wind = self.winding_up(u, -g["ki"] * dz)
+        if wind is not None and wind.any():  # anti-windup: undo this step's integration
+            self._z -= np.where(wind, dz, 0.0)
+            u += np.where(wind, g["ki"] * dz, 0.0)
         return self.saturate(u), None

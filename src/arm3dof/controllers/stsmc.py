@@ -2,7 +2,8 @@
 
 ``u = u_ff − k1∘|s|^½∘sw(s) + w``, ``w = −∫ k2∘sw(s) dt``, ``s = c∘e + ė``. As in the
 appendix code, ``sw(s) = tanh(s/0.6)`` by default and ``w`` is integrated by the trapezoid
-rule from a zero previous sample.
+rule from a zero previous sample. With torque limits, an update of ``w`` that would push a
+saturated torque further out is skipped (anti-windup, :meth:`Controller.winding_up`).
 """
 
 from __future__ import annotations
@@ -38,9 +39,14 @@ class STSMC(Controller):
         s = g["c"] * self.error(q, q_ref) + (v - v_ref)
         sw = switch(s, self.switching, self.eps)
         term = -g["k2"] * sw
-        self._w += 0.5 * self.h * (term + self._prev)
+        dw = 0.5 * self.h * (term + self._prev)
+        self._w += dw
         self._prev = term
         u = self.feedforward(q, v, v_ref, a_ref, moving)
         u -= g["k1"] * np.sqrt(np.abs(s)) * sw
         u += self._w
+        wind = self.winding_up(u, dw)
+        if wind is not None and wind.any():  # anti-windup: undo this step's integration
+            self._w -= np.where(wind, dw, 0.0)
+            u -= np.where(wind, dw, 0.0)
         return self.saturate(u), s
