@@ -132,7 +132,7 @@ def build_generator() -> Path:
     if not any(Path(d, "Eigen").is_dir() for d in includes):
         raise RuntimeError("Eigen headers not found (install the cmeel-eigen package)")
     src = _HERE / "codegen.cpp"
-    key = _digest(src.read_bytes(), pin.__version__, ca.__version__, *_GEN_FLAGS)
+    key = _digest(src.read_bytes(), pin.__version__, getattr(ca, "__version__", ""), *_GEN_FLAGS)
     exe = _cache() / f"a3gen-{key}"
     if exe.exists():
         return exe
