@@ -351,21 +351,8 @@ def test_errors(tmp_path: Path, step_run: Path) -> None:
 
 # --------------------------------------------------------------------------- browser
 
-CHROMIUM = Path("/usr/bin/chromium")
-#: As in tests/test_browser.py: headless, no GPU, no network chatter, software WebGL.
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-]
-ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
+from test_browser import ARTIFACTS, CHROMIUM, CHROMIUM_FLAGS  # noqa: E402 - one launch recipe
+
 LOCAL_SCHEMES = ("file:", "data:", "about:srcdoc", "blob:")
 
 
