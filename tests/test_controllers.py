@@ -368,7 +368,10 @@ def test_torque_limits_hold_to_the_last_sample(dyn, step, name):
     free = sim(dyn, CLASSES[name](dyn, load_gains("thesis", name)), step)
     assert np.all(np.abs(free.u).max(axis=(0, 1)) > limit)  # the limit will bind
     assert np.abs(free.u[0, -1, 1]) > limit[1]
-    res = sim(dyn, CLASSES[name](dyn, load_gains("thesis", name), torque_limit=limit), step)
+    # without anti-windup: with it, PID stops integrating while joint 2 cannot hold the arm,
+    # which then falls through the vertical pose and diverges (tests/test_saturation.py)
+    res = sim(dyn, CLASSES[name](dyn, load_gains("thesis", name), torque_limit=limit,
+                                 anti_windup=False), step)
     assert not res.diverged.any()
     u = res.u[0]
     assert np.all(np.abs(u) <= limit)
