@@ -115,9 +115,6 @@ class Dynamics:
         pin.rneaInParallel(self._threads(q.shape[0]), self.pool, q.T, v.T, a.T, out.T)
         return out
 
-    forward_dynamics = aba
-    inverse_dynamics = rnea
-
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Generalised gravity ``G(q)`` [N·m], shape (B, nv)."""
         q = self._rows(q, self.nq, "q")

@@ -18,7 +18,7 @@ runs carry on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -74,7 +74,6 @@ class SimResult:
     controller: str = ""
     scenario: str = ""
     h: float = 0.01
-    config: dict = field(default_factory=dict)
     torque_limit: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -97,7 +96,7 @@ class SimResult:
             v_ref=self.v_ref, a_ref=self.a_ref, e=self.e[sl],
             s=None if self.s is None else self.s[sl], diverged=self.diverged[sl],
             diverged_at=self.diverged_at[sl], joint_names=self.joint_names,
-            controller=self.controller, scenario=self.scenario, h=self.h, config=self.config,
+            controller=self.controller, scenario=self.scenario, h=self.h,
             torque_limit=self.torque_limit,
         )
 

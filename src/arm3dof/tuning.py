@@ -350,8 +350,10 @@ def read_checkpoint(checkpoint: Path, objective: Objective, config: TuneConfig) 
 
 def gains_toml(controller: str, gains: dict[str, list[float]], comment: str = "") -> str:
     """Gains as a TOML table that ``arm3dof run --gains`` and :func:`load_gains` read."""
+    doc = get_controller(controller).gain_doc
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
     lines.append(f"[{controller}]")
     for k, v in gains.items():
-        lines.append(f"{k} = [{', '.join(repr(float(x)) for x in v)}]")
+        note = f"  # {doc[k]}" if k in doc else ""
+        lines.append(f"{k} = [{', '.join(repr(float(x)) for x in v)}]{note}")
     return "\n".join(lines) + "\n"
