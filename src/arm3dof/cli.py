@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+from dataclasses import asdict
 import shutil
 import sys
 import time
@@ -112,7 +113,10 @@ def metrics_table(exp) -> str:
                 f"{_fmt(m.chattering[j], 1):>13}"
                 + (f" {_fmt(m.saturated[j], 2):>12}" if limited else "")
             )
-        lines.append(f"{'':<10} cost J (4.25), w = {m.w:g}: {_fmt(m.cost)}")
+        note = ""
+        if m.diverged:
+            note = f"  (diverged at t = {float(exp.results[name].diverged_at[0]):g} s)"
+        lines.append(f"{'':<10} cost J (4.25), w = {m.w:g}: {_fmt(m.cost)}{note}")
     return "\n".join(lines)
 
 
@@ -199,11 +203,17 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     )
     names = ["openloop"] if scenario.open_loop else controllers
     out = _out_dir(args, f"{scenario.name}-{'-'.join(names)}")
+    from .cli_sweep import apply_mismatch, mismatch_change
+
+    change = mismatch_change(args, scenario)
+    plant, plant_friction = apply_mismatch(args, robot, scenario)
     t0 = time.perf_counter()
     exp = run_experiment(
         robot, scenario, controllers, gains=args.gains, law=args.law,
         switching=args.switching, eps=args.eps, torque_limit=args.torque_limit,
-        threads=args.threads,
+        threads=args.threads, plant=plant, plant_friction=plant_friction,
+        plant_change=None if change.is_nominal else asdict(change),
+        on_divergence="mark" if len(controllers) > 1 else "raise",
     )
     elapsed = time.perf_counter() - t0
     stage = _Staging(out)
@@ -222,6 +232,9 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     sc = scenario
     fr = "friction on" if sc.friction is not None else "no friction"
     dist = ", disturbance on" if sc.disturbance is not None else ""
+    if not change.is_nominal:
+        dist += (f" · plant mismatch: payload {change.payload:g} kg, masses × "
+                 f"{change.mass_scale:g}, friction × {change.friction_scale:g}")
     print(f"{sc.name}: {sc.description}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"{fr}{dist} · simulated in {elapsed:.2f} s")
@@ -253,10 +266,15 @@ def _run_common(args: argparse.Namespace, controllers: list[str], compare: bool)
     if args.report:
         names.append("report.html")
     print("  " + ", ".join(names))
+    diverged = {n: float(r.diverged_at[0]) for n, r in exp.results.items() if r.diverged[0]}
     if args.report:
         print(f"open the report: {(out / 'report.html').resolve().as_uri()}")
     elif scene is not None:
         print(f"open the 3-D animation: {(out / scene.name).resolve().as_uri()}")
+    if diverged:
+        which = ", ".join(f"{n.upper()} at t = {t:g} s" for n, t in diverged.items())
+        print(f"arm3dof: diverged: {which} (its samples after that are NaN)", file=sys.stderr)
+        return 4
     return 0
 
 
@@ -484,6 +502,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1, help="Pinocchio threads (default 1)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (tables, plots, configuration, 3-D scene)")
+    from .cli_sweep import add_mismatch_arguments
+
+    add_mismatch_arguments(p)
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -534,6 +555,10 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--states", type=int, default=1000, help="random states (default 1000)")
     p.add_argument("--seed", type=_seed, default=0)
     p.set_defaults(func=cmd_check)
+
+    from .cli_sweep import add_sweep_parser
+
+    add_sweep_parser(sub)
 
     p = sub.add_parser("report", help="write report.html for a run directory")
     p.add_argument("run_dir", type=Path, help="a directory written by run, compare or tune")

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from . import __version__
 from .controllers import CONTROLLERS, Controller, OpenLoop, get_controller
@@ -25,6 +26,7 @@ from .dynamics import Dynamics
 from .exceptions import ConfigError
 from .gains import default_gains
 from .metrics import RunMetrics, run_metrics
+from .perturbations import Friction
 from .outputs import atomic_write_json, write_csv
 from .robot import Robot
 from .scenarios import Scenario, load_gains
@@ -81,6 +83,10 @@ def run_experiment(
     torque_limit: float | Sequence[float] | str | None = None,
     threads: int = 1,
     backend: str = "numpy",
+    plant: pin.Model | None = None,
+    plant_friction: Friction | None | str = "scenario",
+    plant_change: Mapping[str, Any] | None = None,
+    on_divergence: str = "raise",
 ) -> Experiment:
     """Simulate ``scenario`` on ``robot`` once per controller.
 
@@ -96,6 +102,12 @@ def run_experiment(
         torque_limit: saturation [N·m], scalar, per joint, or ``"urdf"`` (the URDF's effort).
         threads: Pinocchio threads.
         backend: plant integration (see :func:`~arm3dof.simulate.simulate`).
+        plant: a different model for the plant (model mismatch, :mod:`arm3dof.mismatch`);
+            the controllers keep ``robot``'s nominal model. None: the same model.
+        plant_friction: the plant's friction, or ``"scenario"`` for the scenario's.
+        plant_change: a description of the mismatch, recorded in the options/manifest.
+        on_divergence: ``"raise"`` (:class:`Diverged`) or ``"mark"`` (keep the run, NaN
+            after ``diverged_at``, so the other controllers still report).
 
     Raises:
         Diverged: a run diverged (names the time).
@@ -115,6 +127,10 @@ def run_experiment(
             raise ConfigError(f"{robot.name}: the URDF gives no effort limit for every joint")
         torque_limit = eff.tolist()
     dyn = Dynamics(robot, threads=threads)
+    plant_dyn = dyn if plant is None else Dynamics(plant, threads=threads)
+    if plant_dyn.nv != robot.nv:
+        raise ConfigError(f"the plant has {plant_dyn.nv} joints, the robot {robot.nv}")
+    friction = scenario.friction if plant_friction == "scenario" else plant_friction
     wrap = robot.wrap_mask()
     names = ["openloop"] if scenario.open_loop else list(controllers)
     results: dict[str, SimResult] = {}
@@ -144,9 +160,11 @@ def run_experiment(
                 opts = {"torque_limit": torque_limit}
             ctrl = build_controller(name, dyn, table, **opts)
         res = simulate(
-            dyn, ctrl, scenario.reference, np.array(scenario.q0), np.array(scenario.v0),
+            plant_dyn, ctrl, scenario.reference, np.array(scenario.q0), np.array(scenario.v0),
             duration=scenario.duration, h=scenario.h, substeps=scenario.substeps,
-            friction=scenario.friction, disturbance=scenario.disturbance, wrap=wrap,
+            friction=friction,  # type: ignore[arg-type]
+            disturbance=scenario.disturbance, wrap=wrap,
+            on_divergence=on_divergence,  # type: ignore[arg-type]
             scenario=scenario.name, joint_names=tuple(robot.joint_names),
             backend=backend,  # type: ignore[arg-type]
         )
@@ -154,7 +172,8 @@ def run_experiment(
         metrics[name] = run_metrics(res, w=DEFAULT_W.get(name, 0.05))
         used[name] = {k: np.asarray(v).tolist() for k, v in table.items()}
     options = {"law": law, "switching": switching, "eps": eps,
-               "torque_limit": torque_limit, "threads": threads}
+               "torque_limit": torque_limit, "threads": threads, "backend": backend,
+               "plant": dict(plant_change) if plant_change is not None else None}
     return Experiment(robot, scenario, results, metrics, used, options)
 
 

@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 _TOP = {"description", "duration", "h", "substeps", "open_loop", "initial", "reference",
-        "friction", "disturbance", "any_arm"}
+        "friction", "disturbance", "any_arm", "plant"}
 #: How a scenario adapts to an arm other than the thesis's: relative to a start pose.
 _ANY_ARM = {"start", "offset", "offsets", "friction", "pulse_amplitude", "noise_amplitude"}
 _REFERENCE = {
@@ -348,6 +348,10 @@ def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenar
     """Validate a scenario table (as read from TOML)."""
     _keys(data, _TOP, f"scenario {name!r}")
     _keys(data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
+    if "plant" in data:  # the plant's mismatch (arm3dof.mismatch), validated here
+        from ..mismatch import parse_plant_table
+
+        parse_plant_table(data["plant"])
     seed = _integer(seed, "seed")
     initial = _keys(data.get("initial", {}), _SECTIONS["initial"], "[initial]")
     if "q" not in initial:

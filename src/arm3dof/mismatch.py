@@ -1,0 +1,407 @@
+"""Model mismatch: a plant that differs from the model the controller was designed on.
+
+The thesis's controllers use the same model as the plant. To test its robustness claim the
+controller keeps the *nominal* model while the plant changes (:class:`PlantChange`):
+
+* a payload at the tool: a point mass [kg] (optionally with a rotational inertia
+  [kg·m²]) added to the body of the tool frame's parent joint, at the tool frame;
+* every link's mass (and rotational inertia) multiplied by ``mass_scale`` (the centre of
+  mass stays where it is); the payload is not scaled;
+* the joint friction coefficients multiplied by ``friction_scale``.
+
+:func:`plant_model` returns the changed Pinocchio model (a copy), :func:`plant_friction`
+the changed friction, and :func:`parse_plant_table` reads a scenario's ``[plant]`` table::
+
+    [plant]
+    payload = 1.5                 # [kg] at the tool frame
+    payload_inertia = [0.01, 0.01, 0.01]   # [kg·m²]: scalar, 3 principal moments or 3×3
+    mass_scale = 1.1              # all link masses × 1.1
+    friction_scale = 2.0          # Fv and Fs × 2
+
+Different plants in one batch
+-----------------------------
+The simulator advances ``B`` runs in lock-step, and Pinocchio's batched ABA
+(``abaInParallel`` over a ``ModelPool``) evaluates *one* model on ``B`` states: a pool holds
+copies of one model, one per thread, not one model per state. A Monte-Carlo sweep wants a
+different plant per run. :class:`PlantBatch` does that exactly: it stacks the plant models
+side by side as the trees of a *forest* model (every copy's first joint hangs from the
+universe), whose configuration is the concatenation of the runs' states. The trees share
+no body, so ABA on the forest is ABA on each tree with the same floating-point operations:
+with ``pin.Convention.WORLD`` (the one ``abaInParallel`` uses; ``pin.aba``'s default,
+``LOCAL``, differs by about 1e-12) the accelerations are bitwise equal to the simulator's
+own plant step on each model alone, and so are whole simulations (tested). The cost per
+run is about the same-model batch's (0.9 µs against 0.7 µs of ABA per thesis arm). A forest
+holds at most :attr:`PlantBatch.GROUP` trees, because Pinocchio's ``createData`` grows much
+faster than linearly with the number of joints. The simulator hands the plant step ``(n,
+B)`` transposes of C-ordered ``(B, n)`` arrays, whose memory already is the forests'
+configuration vectors, so nothing is copied on the way in. Friction with per-run
+coefficients is applied inside the plant step (the simulator's arithmetic); the
+controller stays one batched controller on the nominal model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ConfigError
+from .perturbations import Friction
+from .robot import Robot
+
+__all__ = [
+    "PLANT_KEYS",
+    "PlantBatch",
+    "PlantChange",
+    "parse_plant_table",
+    "plant_friction",
+    "plant_model",
+    "stack_models",
+]
+
+#: Keys of a scenario's ``[plant]`` table.
+PLANT_KEYS = ("payload", "payload_inertia", "mass_scale", "friction_scale")
+
+
+def _finite(x: Any, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        raise ConfigError(f"{what} must be a number, got {x!r}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise ConfigError(f"{what} must be finite, got {x}")
+    return x
+
+
+def _inertia_matrix(value: Any) -> np.ndarray:
+    """A payload inertia as a 3×3 matrix [kg·m²]: scalar, 3 principal moments, or 3×3."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"payload_inertia must be a number, 3 principal moments or a 3×3 matrix [kg·m²], "
+            f"got {value!r}"
+        ) from None
+    if a.ndim == 0:
+        m = np.eye(3) * float(a)
+    elif a.shape == (3,):
+        m = np.diag(a)
+    elif a.shape == (3, 3):
+        m = a.copy()
+    else:
+        raise ConfigError(
+            f"payload_inertia must be a number, 3 principal moments or a 3×3 matrix [kg·m²], "
+            f"got shape {a.shape}"
+        )
+    if not np.all(np.isfinite(m)):
+        raise ConfigError(f"payload_inertia must be finite, got {m.tolist()}")
+    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, float(np.abs(m).max()))):
+        raise ConfigError(f"payload_inertia must be symmetric, got {m.tolist()}")
+    m = 0.5 * (m + m.T)
+    moments = np.linalg.eigvalsh(m)
+    tol = 1e-12 * max(1.0, float(np.abs(moments).max()))
+    if moments.min() < -tol:
+        raise ConfigError(
+            f"payload_inertia must be positive semi-definite; its principal moments are "
+            f"{[float(x) for x in moments]} kg·m²"
+        )
+    i1, i2, i3 = (float(x) for x in np.sort(moments))
+    if i1 + i2 < i3 - tol:
+        raise ConfigError(
+            f"payload_inertia is not a physical body: its principal moments {[i1, i2, i3]} "
+            "kg·m² break the triangle inequality I1 + I2 >= I3"
+        )
+    return m
+
+
+@dataclass(frozen=True)
+class PlantChange:
+    """How the plant differs from the nominal model (the controller's).
+
+    Attributes:
+        payload: point mass at the tool frame [kg], >= 0.
+        payload_inertia: the payload's rotational inertia about its centre [kg·m²]: None
+            (a point mass), a scalar (isotropic), 3 principal moments (about the tool
+            frame's axes) or a 3×3 matrix. Needs ``payload > 0``.
+        mass_scale: factor on every link's mass and rotational inertia, > 0 (centre of
+            mass unchanged; the payload is not scaled).
+        friction_scale: factor on the viscous and Coulomb friction coefficients, >= 0.
+
+    Raises:
+        ConfigError: a value outside the ranges above (the message names it).
+    """
+
+    payload: float = 0.0
+    payload_inertia: float | tuple[float, ...] | tuple[tuple[float, ...], ...] | None = None
+    mass_scale: float = 1.0
+    friction_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        payload = _finite(self.payload, "payload [kg]")
+        if payload < 0:
+            raise ConfigError(f"payload must be >= 0 kg, got {payload}")
+        scale = _finite(self.mass_scale, "mass_scale")
+        if not scale > 0:
+            raise ConfigError(f"mass_scale must be > 0, got {scale}")
+        fscale = _finite(self.friction_scale, "friction_scale")
+        if fscale < 0:
+            raise ConfigError(f"friction_scale must be >= 0, got {fscale}")
+        object.__setattr__(self, "payload", payload)
+        object.__setattr__(self, "mass_scale", scale)
+        object.__setattr__(self, "friction_scale", fscale)
+        if self.payload_inertia is not None:
+            m = _inertia_matrix(self.payload_inertia)
+            if payload == 0 and np.any(m != 0):
+                raise ConfigError("payload_inertia needs a payload mass > 0 kg")
+            # store hashable plain tuples
+            value: Any = self.payload_inertia
+            if isinstance(value, np.ndarray) or isinstance(value, list | tuple):
+                arr = np.asarray(value, dtype=float)
+                value = (tuple(float(x) for x in arr) if arr.ndim == 1
+                         else tuple(tuple(float(x) for x in row) for row in arr))
+            else:
+                value = float(value)
+            object.__setattr__(self, "payload_inertia", value)
+
+    @property
+    def is_nominal(self) -> bool:
+        """True if the plant is the nominal model (nothing changed)."""
+        return (self.payload == 0 and self.mass_scale == 1.0 and self.friction_scale == 1.0
+                and (self.payload_inertia is None
+                     or not np.any(_inertia_matrix(self.payload_inertia))))
+
+    def inertia_matrix(self) -> np.ndarray:
+        """The payload's rotational inertia as a 3×3 matrix [kg·m²] (zero for a point mass)."""
+        if self.payload_inertia is None:
+            return np.zeros((3, 3))
+        return _inertia_matrix(self.payload_inertia)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The change as a ``[plant]`` table (JSON/TOML-friendly)."""
+        out: dict[str, Any] = {"payload": self.payload, "mass_scale": self.mass_scale,
+                               "friction_scale": self.friction_scale}
+        if self.payload_inertia is not None:
+            out["payload_inertia"] = np.asarray(self.payload_inertia, dtype=float).tolist()
+        return out
+
+
+def parse_plant_table(table: Mapping[str, Any] | None) -> PlantChange:
+    """A :class:`PlantChange` from a scenario's ``[plant]`` table (None: no change).
+
+    Keys: ``payload`` [kg], ``payload_inertia`` [kg·m²], ``mass_scale``,
+    ``friction_scale``; all optional.
+
+    Raises:
+        ConfigError: not a table, an unknown key, or a value out of range.
+    """
+    if table is None:
+        return PlantChange()
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"[plant] must be a table, got {type(table).__name__}")
+    unknown = sorted(set(table) - set(PLANT_KEYS))
+    if unknown:
+        raise ConfigError(f"[plant]: unknown key(s) {unknown}; allowed: {sorted(PLANT_KEYS)}")
+    return PlantChange(
+        payload=table.get("payload", 0.0),
+        payload_inertia=table.get("payload_inertia"),
+        mass_scale=table.get("mass_scale", 1.0),
+        friction_scale=table.get("friction_scale", 1.0),
+    )
+
+
+def plant_model(robot: Robot, change: PlantChange, frame: str | None = None) -> pin.Model:
+    """A copy of ``robot``'s model with ``change`` applied (the robot is not touched).
+
+    The link masses and rotational inertias are scaled first; the payload is then added
+    to the body of the frame's parent joint, at the frame's placement.
+
+    Args:
+        robot: the nominal robot.
+        change: what changes.
+        frame: the frame carrying the payload (default: the robot's tool frame).
+
+    Raises:
+        ConfigError: ``frame`` is not a frame of the model.
+    """
+    model = pin.Model(robot.model)
+    scale = change.mass_scale
+    if scale != 1.0:
+        for j in range(1, model.njoints):
+            inert = model.inertias[j]
+            model.inertias[j] = pin.Inertia(inert.mass * scale, np.array(inert.lever),
+                                            np.array(inert.inertia) * scale)
+    if change.payload > 0:
+        name = frame or robot.tool_frame
+        if not model.existFrame(name):
+            frames = [f.name for f in model.frames]
+            raise ConfigError(f"no frame {name!r} for the payload; frames: {frames}")
+        f = model.frames[model.getFrameId(name)]
+        body = pin.Inertia(change.payload, np.zeros(3), change.inertia_matrix())
+        j = f.parentJoint
+        if j == 0:
+            raise ConfigError(f"frame {name!r} is fixed to the world: a payload there does "
+                              "not load any joint")
+        model.inertias[j] = model.inertias[j] + f.placement.act(body)
+    return model
+
+
+def plant_friction(friction: Friction | None, change: PlantChange) -> Friction | None:
+    """The plant's friction: ``friction`` with its coefficients × ``change.friction_scale``.
+
+    None (no friction) stays None; a scale of 1 returns ``friction`` itself.
+    """
+    if friction is None or change.friction_scale == 1.0:
+        return friction
+    return friction.scaled(change.friction_scale)
+
+
+# -- several plants in one batch ------------------------------------------------------------
+def stack_models(models: Sequence[pin.Model]) -> pin.Model:
+    """One forest model whose trees are ``models`` (same joint layout, ``nq == nv``).
+
+    Joint ``j`` of tree ``k`` is joint ``k·(njoints − 1) + j`` of the forest and its
+    velocity index is ``k·nv + idx_v``. Inertias are copied as they are (not re-added,
+    which would round the centre of mass), so ABA on the forest is bitwise ABA on each
+    model.
+
+    Raises:
+        ConfigError: no models, models of different layouts, or ``nq != nv``.
+    """
+    if not models:
+        raise ConfigError("stack_models needs at least one model")
+    first = models[0]
+    kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
+    if first.nq != first.nv:
+        raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
+    out = pin.Model()
+    out.name = f"{first.name}x{len(models)}"
+    out.gravity = first.gravity
+    armature = []
+    for k, mk in enumerate(models):
+        if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
+                or mk.nv != first.nv or list(mk.parents) != list(first.parents)):
+            raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
+        offset = out.njoints - 1
+        for j in range(1, mk.njoints):
+            jm = mk.joints[j]
+            parent = mk.parents[j]
+            v = slice(jm.idx_v, jm.idx_v + jm.nv)
+            jid = out.addJoint(
+                0 if parent == 0 else offset + parent, jm.extract(), mk.jointPlacements[j],
+                f"{k}/{mk.names[j]}", mk.effortLimit[v], mk.velocityLimit[v],
+                mk.lowerPositionLimit[jm.idx_q: jm.idx_q + jm.nq],
+                mk.upperPositionLimit[jm.idx_q: jm.idx_q + jm.nq],
+            )
+            out.inertias[jid] = mk.inertias[j]
+        armature.append(np.asarray(mk.armature, dtype=float))
+    out.armature = np.concatenate(armature)
+    return out
+
+
+class PlantBatch:
+    """``B`` different plants simulated as one batch (duck-types :class:`Dynamics` for
+    :func:`~arm3dof.simulate.simulate`).
+
+    Args:
+        models: one plant model per run (same joint layout, ``nq == nv``).
+        frictions: one friction per run (or None for none), all of the same law and
+            ``eps``; or None (no friction). Pass ``friction=None`` to ``simulate``: the
+            plant step applies these.
+
+    Use ``simulate(..., backend="numpy")``: the generated native step is per model.
+    """
+
+    #: plants per forest model: Pinocchio's ``createData`` grows much faster than
+    #: linearly with the number of joints (0.8 ms for 8 thesis arms, 25 ms for 32, 9 s for
+    #: 128), while ABA costs the same per tree from about 4 trees on.
+    GROUP = 8
+
+    def __init__(self, models: Sequence[pin.Model],
+                 frictions: Sequence[Friction | None] | None = None) -> None:
+        self.models = list(models)
+        self.batch = len(self.models)
+        if self.batch == 0:
+            raise ConfigError("a plant batch needs at least one plant model")
+        self.forests = []  # (first run, last run + 1, forest model, its data)
+        for start in range(0, self.batch, self.GROUP):
+            stop = min(self.batch, start + self.GROUP)
+            forest = stack_models(self.models[start:stop])
+            self.forests.append((start, stop, forest, forest.createData()))
+        self.nq = self.nv = int(self.models[0].nv)
+        self.threads = 1
+        self._fv = self._fs = None
+        self._smooth, self._eps = False, 1.0
+        if frictions is not None:
+            if len(frictions) != self.batch:
+                raise ConfigError(f"{len(frictions)} frictions for {self.batch} plants")
+            active = [f for f in frictions if f is not None and f.active]
+            if active:
+                laws = {(f.law, f.eps) for f in active}
+                if len(laws) > 1:
+                    raise ConfigError(f"the plants' frictions must share law and eps, got {laws}")
+                n = self.nv
+                self._fv = np.zeros((self.batch, n))
+                self._fs = np.zeros((self.batch, n))
+                for b, f in enumerate(frictions):
+                    if f is not None and f.active:
+                        self._fv[b] = np.broadcast_to(np.asarray(f.viscous, dtype=float), (n,))
+                        self._fs[b] = np.broadcast_to(np.asarray(f.coulomb, dtype=float), (n,))
+                law, eps = laws.pop()
+                self._smooth, self._eps = law == "smooth", float(eps)
+
+    def _threads(self, batch: int) -> int:
+        return 1
+
+    def native_plant(self, compile_if_missing: bool = False) -> None:
+        """No generated step for a stack of plants: the simulator uses NumPy."""
+        return None
+
+    def _check(self, batch: int) -> None:
+        if batch != self.batch:
+            raise ConfigError(f"this plant batch has {self.batch} plants, the controller "
+                              f"drives {batch} runs")
+
+    def aba_kernel(self, batch: int):
+        """Forward dynamics for the simulator's hot loop (see :meth:`Dynamics.aba_kernel`)."""
+        self._check(batch)
+        forests, aba, n, world = self.forests, pin.aba, self.nv, pin.Convention.WORLD
+        fv, fs, smooth, eps = self._fv, self._fs, self._smooth, self._eps
+        tau = np.empty((batch, self.nv))
+        fbuf = np.empty((batch, self.nv))
+
+        def kernel(q_t: np.ndarray, v_t: np.ndarray, tau_t: np.ndarray,
+                   out_t: np.ndarray) -> None:
+            q, v, u = q_t.T, v_t.T, tau_t.T  # C-ordered (B, n): the forest's vectors
+            if fs is None or fv is None:
+                t = u
+            else:  # the simulator's friction arithmetic, per run
+                if smooth:
+                    np.divide(v, eps, out=fbuf)
+                    np.tanh(fbuf, out=fbuf)
+                else:
+                    np.sign(v, out=fbuf)
+                np.multiply(fbuf, fs, out=fbuf)
+                np.subtract(u, fbuf, out=tau)
+                np.multiply(v, fv, out=fbuf)
+                np.subtract(tau, fbuf, out=tau)
+                t = tau
+            qf, vf, tf = q.reshape(-1), v.reshape(-1), t.reshape(-1)
+            out = out_t.T
+            for start, stop, model, data in forests:
+                i, j = start * n, stop * n
+                out[start:stop] = aba(model, data, qf[i:j], vf[i:j], tf[i:j],
+                                       world).reshape(-1, n)
+
+        return kernel
+
+    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Forward dynamics of every plant at its own state (friction included), (B, nv)."""
+        rows = [np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float),
+                                                     (self.batch, self.nv)))
+                for x in (q, v, tau)]
+        out = np.empty((self.batch, self.nv))
+        self.aba_kernel(self.batch)(rows[0].T, rows[1].T, rows[2].T, out.T)
+        return out
