@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-from dataclasses import asdict
 import shutil
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 from . import __version__

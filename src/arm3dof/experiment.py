@@ -26,8 +26,8 @@ from .dynamics import Dynamics
 from .exceptions import ConfigError
 from .gains import default_gains
 from .metrics import RunMetrics, run_metrics
-from .perturbations import Friction
 from .outputs import atomic_write_json, write_csv
+from .perturbations import Friction
 from .robot import Robot
 from .scenarios import Scenario, load_gains
 from .simulate import SimResult, simulate

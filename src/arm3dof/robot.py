@@ -480,9 +480,9 @@ class _MeshResolver:
             if root is None:
                 searched = ", ".join(str(d) for d in self.dirs) or "none given"
                 raise InvalidURDF(
-                    f"{where}: no package {name!r} (package directories: {searched}; the "
-                    "URDF's own ROS package: "
-                    f"{self.own_package or 'none'}); add one with --package-dir")
+                    f"{where}: no package {name!r} in the package directories ({searched}), "
+                    "and the URDF is not inside a ROS package of that name (a directory "
+                    "with a package.xml); add the directory holding it with --package-dir")
             candidates = [(root / rest, [root])]
         elif m is not None and m.group(1).lower() == "file":
             candidates = [(self.urdf.parent / m.group(2), self.roots)]
@@ -492,8 +492,8 @@ class _MeshResolver:
         elif Path(uri).is_absolute():
             candidates = [(Path(uri), self.roots)]
         else:
-            candidates = [(self.urdf.parent / uri, [self.urdf.parent])]
-            candidates += [(d / uri, [d]) for d in self.dirs]
+            candidates = [(self.urdf.parent / uri, self.roots)]
+            candidates += [(d / uri, self.roots) for d in self.dirs]
         escaped: Path | None = None
         for cand, roots in candidates:
             real = cand.resolve()
@@ -804,8 +804,8 @@ def load_robot(
         model=model,
         visual_model=visual,
         urdf_path=path,
-        package_dirs=tuple(d.resolve() for d in dirs) + (
-            (resolver.own_package,) if resolver.own_package else ()),
+        package_dirs=tuple(dict.fromkeys([*resolver.dirs, *(
+            [resolver.own_package] if resolver.own_package else [])])),
         tool_frame=_tool_frame(model),
         locked_joints=lock,
         continuous_joints=continuous,
