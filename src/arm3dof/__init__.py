@@ -24,11 +24,13 @@ from .exceptions import (  # noqa: E402
 )
 from .experiment import Experiment, run_experiment  # noqa: E402
 from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info  # noqa: E402
+from .mismatch import PlantChange, plant_model  # noqa: E402
 from .perturbations import Disturbance, Friction, Noise, Pulse  # noqa: E402
 from .references import Ramp, Setpoints, Sine, Step  # noqa: E402
 from .robot import Robot, available_robots, load_robot  # noqa: E402
 from .scenarios import Scenario, available_scenarios, load_gains, load_scenario  # noqa: E402
 from .simulate import SimResult, simulate  # noqa: E402
+from .sweep import run_sweep  # noqa: E402
 
 __all__ = [
     "PID",
@@ -45,6 +47,7 @@ __all__ = [
     "InvalidGains",
     "InvalidURDF",
     "Noise",
+    "PlantChange",
     "Pulse",
     "Ramp",
     "Robot",
@@ -67,8 +70,10 @@ __all__ = [
     "load_gains",
     "load_robot",
     "load_scenario",
+    "plant_model",
     "run_experiment",
     "run_metrics",
+    "run_sweep",
     "simulate",
     "step_info",
 ]
