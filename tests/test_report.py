@@ -351,26 +351,11 @@ def test_errors(tmp_path: Path, step_run: Path) -> None:
 
 # --------------------------------------------------------------------------- browser
 
-from test_browser import ARTIFACTS, CHROMIUM, CHROMIUM_FLAGS  # noqa: E402 - one launch recipe
+from test_browser import ARTIFACTS, browser  # noqa: E402, F401, F811 - one launch recipe
 
 LOCAL_SCHEMES = ("file:", "data:", "about:srcdoc", "blob:")
 
 
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} is missing (run scripts/install_browser.sh)")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.skip("playwright is not installed (pip install playwright; no browser download)")
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_FLAGS,
-                               headless=True)
-        try:
-            yield b
-        finally:
-            b.close()
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -384,7 +369,7 @@ def _next_frames(frame: Any) -> None:
 
 
 @pytest.mark.browser
-def test_report_in_chromium(browser: Any, step_report: Path) -> None:
+def test_report_in_chromium(browser: Any, step_report: Path) -> None:  # noqa: F811
     errors: list[str] = []
     requests: list[str] = []
     page = browser.new_page(viewport={"width": 1200, "height": 900})

@@ -24,12 +24,12 @@ from . import __version__
 from .controllers import CONTROLLERS, Controller, OpenLoop, get_controller
 from .dynamics import Dynamics
 from .exceptions import ConfigError
-from .gains import default_gains
+from .gains import resolve_gains
 from .metrics import RunMetrics, run_metrics
 from .outputs import atomic_write_json, write_csv
 from .perturbations import Friction
 from .robot import Robot
-from .scenarios import Scenario, load_gains
+from .scenarios import Scenario
 from .simulate import SimResult, simulate
 
 __all__ = ["DEFAULT_W", "Experiment", "build_controller", "run_experiment", "write_outputs"]
@@ -61,14 +61,6 @@ def build_controller(
     """A controller by name with the given gains and options (law, switching, eps, ...)."""
     cls = get_controller(name)
     return cls(model, gains, **options)
-
-
-def _check_preset(robot: Robot, gains_spec: str | None) -> None:
-    if gains_spec == "thesis" and not robot.is_thesis_arm():
-        raise ConfigError(
-            f"the thesis's gains are tuned for the 3-DOF thesis arm, not {robot.name!r}; "
-            "pass --gains FILE (e.g. from `arm3dof tune`)"
-        )
 
 
 def run_experiment(
@@ -143,17 +135,7 @@ def run_experiment(
         else:
             if name not in CONTROLLERS:
                 get_controller(name)  # raises UnknownName with the list
-            if isinstance(gains, Mapping):
-                if name not in gains:
-                    raise ConfigError(f"no gains given for {name}")
-                table = dict(gains[name])
-            elif gains is None and not robot.is_thesis_arm():
-                table = default_gains(name, robot, np.array(scenario.q0))
-                log.info("%s on %s: default gains from the mass matrix %s", name, robot.name,
-                         table)
-            else:
-                _check_preset(robot, gains)
-                table = load_gains(gains, name)
+            table = resolve_gains(name, robot, np.array(scenario.q0), gains)
             opts: dict[str, Any] = {"law": law, "switching": switching, "eps": eps,
                                     "torque_limit": torque_limit}
             if name == "pid":

@@ -25,13 +25,18 @@ better ones, searching ``[0.2, 5] ×`` these values (at 5 × the derivative-like
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from .controllers import get_controller
 from .dynamics import Dynamics
+from .exceptions import ConfigError
 from .robot import Robot
 
-__all__ = ["default_gains", "effective_inertia", "tuning_bounds"]
+__all__ = ["default_gains", "effective_inertia", "resolve_gains", "tuning_bounds"]
 
 
 def effective_inertia(robot: Robot, q0: np.ndarray) -> np.ndarray:
@@ -65,3 +70,37 @@ def tuning_bounds(controller: str, robot: Robot, q0: np.ndarray,
     g = default_gains(controller, robot, q0, wn)
     x = np.concatenate([np.asarray(g[name]) for name in cls.gain_names])
     return 0.2 * x, 5.0 * x
+
+
+def resolve_gains(
+    controller: str,
+    robot: Robot,
+    q0: np.ndarray,
+    gains: str | Path | Mapping[str, Mapping[str, Any]] | None,
+) -> dict[str, list[float]]:
+    """The gains ``controller`` uses on ``robot``, as name -> list of numbers.
+
+    Args:
+        gains: a mapping controller -> gains; a preset name (``"thesis"``) or a gains TOML
+            path; or None: the thesis's gains on the thesis arm, the mass-matrix defaults
+            (:func:`default_gains` at ``q0``) on any other arm.
+
+    Raises:
+        ConfigError: no gains for this controller, or the thesis's preset on another arm.
+    """
+    from .scenarios import load_gains
+
+    if isinstance(gains, Mapping):
+        if controller not in gains:
+            raise ConfigError(f"no gains given for {controller}")
+        table: Mapping[str, Any] = gains[controller]
+    elif gains is None and not robot.is_thesis_arm():
+        table = default_gains(controller, robot, q0)
+    else:
+        if str(gains) == "thesis" and not robot.is_thesis_arm():
+            raise ConfigError(
+                f"the thesis's gains are tuned for the 3-DOF thesis arm, not {robot.name!r}; "
+                "pass --gains FILE (e.g. from `arm3dof tune`)"
+            )
+        table = load_gains(gains, controller)
+    return {g: np.asarray(v, dtype=float).reshape(-1).tolist() for g, v in table.items()}

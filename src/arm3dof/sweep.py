@@ -90,6 +90,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .exceptions import ConfigError
+from .gains import resolve_gains
 from .mismatch import PlantBatch, PlantChange, plant_friction, plant_model
 from .perturbations import Disturbance
 from .robot import Robot
@@ -651,29 +652,6 @@ class SweepSummary:
         return self.computed_samples / self.elapsed if self.elapsed > 0 else float("nan")
 
 
-def _resolve_gains(robot: Robot, scenario: Scenario, controllers: Sequence[str],
-                   gains: str | Path | Mapping[str, Mapping[str, Any]] | None
-                   ) -> dict[str, dict[str, Any]]:
-    from .gains import default_gains
-    from .scenarios import load_gains
-
-    out = {}
-    for name in controllers:
-        if isinstance(gains, Mapping):
-            if name not in gains:
-                raise ConfigError(f"no gains given for {name}")
-            table = dict(gains[name])
-        elif gains is None and not robot.is_thesis_arm():
-            table = default_gains(name, robot, np.array(scenario.q0))
-        else:
-            if str(gains) == "thesis" and not robot.is_thesis_arm():
-                raise ConfigError(f"the thesis's gains are tuned for the 3-DOF thesis arm, "
-                                  f"not {robot.name!r}; pass gains of your own")
-            table = load_gains(gains, name)
-        out[name] = {g: np.asarray(v, dtype=float).tolist() for g, v in table.items()}
-    return out
-
-
 def _controller_options(controllers: Sequence[str],
                         options: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
     opts = dict(options or {})
@@ -781,7 +759,7 @@ def run_sweep(
         "robot": _robot_spec(robot),
         "scenario": _scenario_spec(sc),
         "controllers": names,
-        "gains": _resolve_gains(robot, sc, names, gains),
+        "gains": {name: resolve_gains(name, robot, np.array(sc.q0), gains) for name in names},
         "options": _controller_options(names, controller_options),
         "w": {n: DEFAULT_W.get(n, 0.05) for n in names},
         "samples": samples,
