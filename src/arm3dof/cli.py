@@ -328,7 +328,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         except (KeyError, TypeError, ValueError):
             raise ConfigError(f"{args.bounds}: needs lower = [...] and upper = [...]") from None
     config = TuneConfig(
-        controller=name, scenario=scenario.name, swarm=args.swarm,
+        controller=name,
+        scenario=scenario.name + (f" robust:{args.samples}:{args.statistic}"
+                                  if args.robust else ""),
+        swarm=args.swarm,
         iters=args.iters or DEFAULT_ITERS[name], seed=args.seed,
         lower=tuple(map(float, lower)), upper=tuple(map(float, upper)), w=float(w),
     )
@@ -350,7 +353,19 @@ def cmd_tune(args: argparse.Namespace) -> int:
                 raise ConfigError("the fast plant step is not available (see the warning)")
             print("falling back to the NumPy plant step", file=sys.stderr)
             backend = "numpy"
-    objective = Objective(robot, scenario, name, w, threads=args.threads, backend=backend)
+    plants = None
+    if args.robust:
+        from .sweep import draw_samples
+
+        if args.samples < 1:
+            raise ConfigError(f"--samples must be >= 1, got {args.samples}")
+        plants = [s.change for s in draw_samples(args.seed, 0, args.samples)]
+        print(f"robust tuning: each particle on {args.samples} sampled plants "
+              f"(arm3dof.sweep's distributions), cost = {args.statistic} of their J",
+              file=sys.stderr)
+    statistic: str | float = "mean" if args.statistic == "mean" else float(args.statistic)
+    objective = Objective(robot, scenario, name, w, threads=args.threads, backend=backend,
+                          plants=plants, statistic=statistic)
     ckpt = out / "checkpoint.npz"
     print(f"tuning {name.upper()} on {scenario.name}: swarm {config.swarm}, "
           f"{config.iters} iterations, seed {config.seed}, w = {w:g}, "
@@ -545,6 +560,11 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
     p.add_argument("--report", action="store_true", help="also write report.html")
+    p.add_argument("--robust", action="store_true",
+                   help="optimise J over sampled plants (payload, masses, friction)")
+    p.add_argument("--samples", type=int, default=8, help="plants per particle (--robust)")
+    p.add_argument("--statistic", default="mean", metavar="mean|Q",
+                   help="the mean (default) or a quantile Q in [0, 1] of the plants' J")
     p.add_argument("--h", type=float, help="control period [s]")
     p.add_argument("--substeps", type=int, help="RK4 steps per control period")
     p.add_argument("--duration", type=float, help="simulated time [s]")

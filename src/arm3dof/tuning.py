@@ -24,7 +24,7 @@ import hashlib
 import json
 import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -88,12 +88,19 @@ class Objective:
         w: torque weight of J.
         threads: Pinocchio threads.
         backend: plant integration, see :func:`~arm3dof.simulate.simulate`.
+        plants: robust tuning: ``K`` plant changes (:class:`~arm3dof.mismatch.PlantChange`);
+            each particle is simulated on all of them (one batch of ``P × K`` runs, the
+            plants stacked by :class:`~arm3dof.mismatch.PlantBatch`) and its cost is the
+            ``statistic`` of its ``K`` costs. None: the nominal plant.
+        statistic: ``"mean"`` or a quantile in [0, 1] (e.g. 0.9) of the ``K`` costs; a
+            particle that diverges on any plant costs inf.
         controller_options: law, switching, eps, torque_limit.
     """
 
     def __init__(
         self, robot: Robot, scenario: Scenario, controller: str, w: float, threads: int = 1,
-        backend: str = "auto", **controller_options: Any,
+        backend: str = "auto", plants: Sequence[Any] | None = None,
+        statistic: str | float = "mean", **controller_options: Any,
     ) -> None:
         self.cls = get_controller(controller)
         self.dyn = Dynamics(robot, threads=threads)
@@ -104,24 +111,55 @@ class Objective:
         self.options = controller_options
         self.backend = backend
         self.evaluations = 0
+        self.robot = robot
+        self.plants = list(plants) if plants else []
+        if not (statistic == "mean" or (isinstance(statistic, int | float)
+                                        and 0.0 <= float(statistic) <= 1.0)):
+            raise ConfigError(f"statistic must be 'mean' or a quantile in [0, 1], got "
+                              f"{statistic!r}")
+        self.statistic = statistic
+        self._batches: dict[int, Any] = {}
+
+    def _plant_batch(self, particles: int):
+        """The ``P × K`` stacked plants (particle-major rows), built once per swarm size."""
+        if particles not in self._batches:
+            from .mismatch import PlantBatch, plant_friction, plant_model
+
+            models = [plant_model(self.robot, c) for c in self.plants]
+            frictions = [plant_friction(self.scenario.friction, c) for c in self.plants]
+            self._batches[particles] = PlantBatch(models * particles, frictions * particles)
+        return self._batches[particles]
 
     def simulate(self, x: np.ndarray):
-        """Simulate the particles ``x`` (P, p); returns the batched SimResult."""
-        gains = self.cls.gains_from_vector(np.asarray(x, dtype=float), self.n, self.per_joint)
+        """Simulate the particles ``x`` (P, p) (each on every plant if robust); the result."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        k = len(self.plants)
+        rows = np.repeat(x, k, axis=0) if k else x
+        gains = self.cls.gains_from_vector(rows, self.n, self.per_joint)
         ctrl = self.cls(self.dyn, gains, **self.options)
         sc = self.scenario
+        plant = self._plant_batch(x.shape[0]) if k else self.dyn
         res = simulate(
-            self.dyn, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),
-            duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=sc.friction,
-            disturbance=sc.disturbance, on_divergence="mark", scenario=sc.name,
-            backend=self.backend,  # type: ignore[arg-type]
+            plant, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),
+            duration=sc.duration, h=sc.h, substeps=sc.substeps,
+            friction=None if k else sc.friction, disturbance=sc.disturbance,
+            on_divergence="mark", scenario=sc.name,
+            backend="numpy" if k else self.backend,  # type: ignore[arg-type]
             wrap=self.wrap,
         )
-        self.evaluations += int(np.asarray(x).shape[0])
+        self.evaluations += int(rows.shape[0])
         return res
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return cost_j(self.simulate(x), self.w)
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        cost = cost_j(self.simulate(x), self.w)
+        k = len(self.plants)
+        if not k:
+            return cost
+        per = cost.reshape(x.shape[0], k)
+        if self.statistic == "mean":
+            return per.mean(axis=1)
+        return np.quantile(per, float(self.statistic), axis=1)
 
 
 @dataclass(frozen=True)
