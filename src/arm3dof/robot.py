@@ -48,6 +48,7 @@ import site
 import sys
 import sysconfig
 import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -135,8 +136,9 @@ MAX_XML_ELEMENTS = 200_000
 #: Most links accepted (a chain of 10,000 links crashes Pinocchio's URDF parser).
 MAX_LINKS = 1_000
 #: Most movable joints accepted: Pinocchio's ``Data`` grows as the cube of the joint count
-#: (100 joints: ~70 MB; 400 joints: 4 GB).
-MAX_MOVABLE_JOINTS = 100
+#: (100 joints: ~70 MB; 200: ~500 MB; 400: 4 GB). TIAGo dual-arm, the largest
+#: example-robot-data model, has 101.
+MAX_MOVABLE_JOINTS = 150
 #: Relative tolerance of the mass-matrix check: ``M(q)`` counts as singular when its
 #: smallest eigenvalue is below this times its largest.
 SINGULAR_RTOL = 1e-12
@@ -412,10 +414,15 @@ def _check_physics(root: ET.Element, path: Path) -> None:
         mat = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if not np.all(np.isfinite(mat)):
             raise InvalidURDF(f"{path}: link {name!r} has a non-finite inertia")
-        eig = np.linalg.eigvalsh(mat)
-        if eig[0] < -1e-9 * max(abs(eig[-1]), 1e-12):
-            raise InvalidURDF(f"{path}: link {name!r} has an inertia tensor that is not "
-                              f"positive semi-definite (eigenvalues {np.round(eig, 12)})")
+        with np.errstate(all="ignore"):  # absurd (1e300) values: judged, not warned about
+            eig = np.linalg.eigvalsh(mat)
+        if eig[0] < -1e-9 * abs(eig[-1]) - 1e-12:  # beyond rounding (iCub: -1e-20)
+            # Published models have such inertias (TIAGo's antenna links, Romeo's body), and
+            # Pinocchio takes them: a warning; the mass-matrix check refuses what cannot
+            # be simulated.
+            log.warning("%s: link %r has an inertia tensor that is not positive "
+                        "semi-definite (eigenvalues %s)", path.name, name,
+                        ", ".join(f"{e:.3g}" for e in eig))
     for j in root.findall("joint"):
         kind = j.get("type", "")
         if kind in ("fixed", "floating", "planar"):
@@ -473,7 +480,8 @@ class _MeshResolver:
         where = f"{self.urdf}: {what} {uri!r}"
         m = _URI.match(uri)
         if m is not None and m.group(1).lower() in ("package", "model"):
-            name, _, rest = m.group(2).partition("/")
+            # package:///NAME/... (a leading slash, as in TALOS's files) is NAME/...
+            name, _, rest = m.group(2).lstrip("/").partition("/")
             if name in ("", ".", "..") or "\\" in name:
                 raise InvalidURDF(f"{where}: {name!r} is not a package name")
             root = self._package_root(name)
@@ -533,33 +541,70 @@ def _resolve_files(root: ET.Element, resolver: _MeshResolver) -> None:
                 parent.remove(tex)  # a missing texture: Pinocchio would ignore it too
 
 
+#: Serialises the redirections of file descriptor 2 (process-wide) between threads.
+_STDERR_LOCK = threading.Lock()
+#: Levels of urdfdom's console_bridge messages ("Error:   text", then "   at line N in F").
+_CONSOLE_LEVELS = ("Error", "Warning", "Info", "Debug")
+
+
+def _console_messages(lines: list[str]) -> tuple[list[tuple[str, str]], list[str]]:
+    """console_bridge messages as (level, text), the text on one line (a message may span
+    lines: it quotes the offending value), and the lines that are not console_bridge's."""
+    messages: list[tuple[str, str]] = []
+    other: list[str] = []
+    current: list[str] | None = None
+    for ln in lines:
+        level = next((lv for lv in _CONSOLE_LEVELS if ln.startswith(f"{lv}:")), None)
+        if level is not None:
+            if current is not None:
+                messages.append((current[0], " ".join(current[1:])))
+            current = [level, ln.split(":", 1)[1].strip()]
+        elif current is not None and ln.lstrip().startswith("at line "):
+            messages.append((current[0], " ".join(current[1:])))
+            current = None
+        elif current is not None:
+            current.append(ln.strip())
+        elif ln.strip():
+            other.append(ln)
+    if current is not None:
+        messages.append((current[0], " ".join(current[1:])))
+    return [(lv, " ".join(t.split())) for lv, t in messages], other
+
+
 @contextlib.contextmanager
-def _native_stderr() -> Iterator[list[str]]:
+def _native_stderr() -> Iterator[list[tuple[str, str]]]:
     """Capture what native code writes on file descriptor 2 (urdfdom's console_bridge).
 
-    The lines are available in the yielded list after the ``with`` block.
+    The yielded list holds its messages as (level, text) after the ``with`` block; lines
+    that are not console_bridge's (someone else's output meanwhile) are written back.
     """
-    lines: list[str] = []
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError, AttributeError):
-        yield lines
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
+    messages: list[tuple[str, str]] = []
+    with _STDERR_LOCK:
         try:
-            yield lines
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            lines.extend(tmp.read(1_000_000).decode("utf-8", "replace").splitlines())
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError, AttributeError):
+            yield messages
+            return
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield messages
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                found, other = _console_messages(
+                    tmp.read(1_000_000).decode("utf-8", "replace").splitlines())
+                messages.extend(found)
+                if other:
+                    with contextlib.suppress(Exception):
+                        sys.stderr.write("\n".join(other) + "\n")
 
 
-def _urdfdom_messages(lines: list[str], level: str) -> list[str]:
-    """The messages of one level (``Error``, ``Warning``) in console_bridge output."""
-    return [ln.split(":", 1)[1].strip() for ln in lines if ln.startswith(f"{level}:")]
+def _urdfdom_messages(messages: list[tuple[str, str]], level: str) -> list[str]:
+    """The texts of one level (``Error``, ``Warning``)."""
+    return [text for lv, text in messages if lv == level]
 
 
 def _one_line(exc: BaseException) -> str:
@@ -628,7 +673,8 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
         m = np.triu(m) + np.triu(m, 1).T
         if not np.all(np.isfinite(m)):
             continue
-        eig = np.linalg.eigvalsh(m)
+        with np.errstate(all="ignore"):
+            eig = np.linalg.eigvalsh(m)
         if eig[0] > SINGULAR_RTOL * max(eig[-1], 0.0):
             return  # invertible here: fine
         diag_max = np.maximum(diag_max, np.diag(m))
@@ -640,8 +686,8 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
         idle = idle or names
         raise InvalidURDF(
             f"{path}: the mass matrix M(q) is singular: joint(s) {', '.join(idle)} move no "
-            "mass or inertia (give the links they carry an <inertial> with a positive mass, "
-            "and an inertia for a revolute joint)")
+            "mass or inertia (lock them with --lock-joints, or give the links they carry an "
+            "<inertial> with a positive mass, and an inertia for a revolute joint)")
     raise InvalidURDF(
         f"{path}: the mass matrix M(q) is singular in every configuration tried (smallest "
         f"eigenvalue {worst[0]:.3g}, largest {worst[1]:.3g}): joints that move the same "
@@ -658,13 +704,22 @@ def _unbounded_as_revolute(model: pin.Model) -> pin.Model:
     out = pin.Model()
     out.name = model.name
     out.gravity = model.gravity
+    data = None
     for j in range(1, model.njoints):
         jm = model.joints[j]
         kind = jm.shortname()
         if kind in _UNBOUNDED:
             axis_kind = _UNBOUNDED[kind]
             if axis_kind == "unaligned":
-                new = pin.JointModelRevoluteUnaligned(np.asarray(jm.extract().axis))
+                # the Python binding of the unbounded unaligned joint has no ``axis``; the
+                # angular part of its motion subspace is the axis
+                axis = getattr(jm.extract(), "axis", None)
+                if axis is None:
+                    if data is None:
+                        data = model.createData()
+                        pin.forwardKinematics(model, data, pin.neutral(model))
+                    axis = np.asarray(data.joints[j].S, dtype=float).reshape(-1)[3:6]
+                new = pin.JointModelRevoluteUnaligned(np.asarray(axis, dtype=float))
             else:
                 new = getattr(pin, f"JointModel{axis_kind}")()
             lo, hi = [-np.inf], [np.inf]
@@ -793,7 +848,8 @@ def load_robot(
     for j in range(1, model.njoints):
         kind = model.joints[j].shortname()
         if kind not in _SUPPORTED_JOINTS:
-            what = "a floating base" if "FreeFlyer" in kind or "Planar" in kind else kind
+            what = ("a floating base" if "FreeFlyer" in kind
+                    else "a planar (floating) base" if "Planar" in kind else kind)
             raise UnsupportedModel(
                 f"{path}: joint {model.names[j]!r} is {what}; arm3dof simulates fixed-base "
                 "arms of revolute, continuous and prismatic joints"
