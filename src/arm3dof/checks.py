@@ -58,6 +58,7 @@ import pinocchio as pin
 from . import analytic
 from .analytic import ArmParams
 from .dynamics import Dynamics
+from .exceptions import ConfigError
 from .kinematics import tool_transform
 from .robot import Robot
 
@@ -324,9 +325,9 @@ def cross_check(
         ValueError: ``n_states < 1``, ``v_max <= 0`` or ``extra_q`` of the wrong shape.
     """
     if n_states < 1:
-        raise ValueError(f"n_states must be >= 1, got {n_states}")
+        raise ConfigError(f"n_states must be >= 1, got {n_states}")
     if not v_max > 0:
-        raise ValueError(f"v_max must be > 0, got {v_max}")
+        raise ConfigError(f"v_max must be > 0, got {v_max}")
     q, v, w, tau = _sample_states(robot, n_states, seed, v_max)
     if extra_q is not None:
         extra = np.atleast_2d(np.asarray(extra_q, dtype=float))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import shutil
 import sys
 import time
@@ -73,19 +74,30 @@ class _Staging:
 
     def __init__(self, final: Path) -> None:
         self.final = final
-        final.parent.mkdir(parents=True, exist_ok=True)
-        self.dir = make_dir(final)
+        try:
+            final.parent.mkdir(parents=True, exist_ok=True)
+            self.dir = make_dir(final)
+        except OSError as exc:
+            raise ConfigError(f"cannot write the output directory {final}: {exc}") from None
 
     def commit(self) -> Path:
+        """Move the complete run into place. Into an existing directory (``--force``): the
+        files the run does not write are copied into the staging directory, the old one is
+        renamed aside and the new one renamed in, so a reader never sees old and new output
+        files mixed."""
+        old = None
         if self.final.exists():
-            for p in self.dir.iterdir():
-                dest = self.final / p.name
-                if dest.is_dir():
-                    shutil.rmtree(dest)
-                p.replace(dest)
-            shutil.rmtree(self.dir, ignore_errors=True)
-        else:
-            self.dir.replace(self.final)
+            for p in self.final.iterdir():  # keep what the user had there (--force)
+                if not (self.dir / p.name).exists():
+                    if p.is_dir():
+                        shutil.copytree(p, self.dir / p.name, symlinks=True)
+                    else:
+                        shutil.copy2(p, self.dir / p.name, follow_symlinks=False)
+            old = self.final.with_name(f".{self.final.name}.old-{os.getpid()}")
+            self.final.replace(old)
+        self.dir.replace(self.final)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
         return self.final
 
     def abort(self) -> None:
@@ -332,16 +344,31 @@ def cmd_tune(args: argparse.Namespace) -> int:
         scenario=scenario.name + (f" robust:{args.samples}:{args.statistic}"
                                   if args.robust else ""),
         swarm=args.swarm,
-        iters=args.iters or DEFAULT_ITERS[name], seed=args.seed,
+        iters=DEFAULT_ITERS[name] if args.iters is None else args.iters, seed=args.seed,
         lower=tuple(map(float, lower)), upper=tuple(map(float, upper)), w=float(w),
     )
+    from .controllers import get_controller as _get
+
+    expected = _get(name).vector_size(robot.nv, per_joint=not robot.is_thesis_arm())
+    if len(config.lower) != expected:
+        raise ConfigError(f"bounds have {len(config.lower)} entries; {name} for {robot.nv} "
+                          f"joints has {expected} gains")
     if args.resume is not None:
         out = Path(args.resume)
         if not (out / "checkpoint.npz").exists():
             raise ConfigError(f"--resume {out}: no checkpoint.npz there")
+        import numpy as _np
+
+        with _np.load(out / "checkpoint.npz") as ck:
+            if str(ck["digest"]) != config.digest():
+                raise ConfigError(f"--resume {out}: the checkpoint (controller, scenario, swarm, "
+                                  "seed, bounds) belongs to a different tuning configuration")
     else:
         out = _out_dir(args, f"tune-{name}-{scenario.name}")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot write the output directory {out}: {exc}") from None
     backend = args.backend
     if backend != "numpy":
         from .dynamics import Dynamics

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .exceptions import ConfigError
 from .robot import Robot
 
 __all__ = ["Dynamics"]
@@ -36,7 +37,7 @@ class Dynamics:
     def __init__(self, robot: Robot | pin.Model, threads: int = 1) -> None:
         model = robot.model if isinstance(robot, Robot) else robot
         if threads < 1:
-            raise ValueError(f"threads must be >= 1, got {threads}")
+            raise ConfigError(f"threads must be >= 1, got {threads}")
         self.model = model
         self.data = model.createData()
         self.threads = int(threads)

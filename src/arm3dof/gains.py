@@ -33,7 +33,7 @@ import numpy as np
 
 from .controllers import get_controller
 from .dynamics import Dynamics
-from .exceptions import ConfigError
+from .exceptions import ConfigError, InvalidGains
 from .robot import Robot
 
 __all__ = ["default_gains", "effective_inertia", "resolve_gains", "tuning_bounds"]
@@ -103,4 +103,10 @@ def resolve_gains(
                 "pass --gains FILE (e.g. from `arm3dof tune`)"
             )
         table = load_gains(gains, controller)
-    return {g: np.asarray(v, dtype=float).reshape(-1).tolist() for g, v in table.items()}
+    out = {}
+    for g, v in table.items():
+        try:
+            out[g] = np.asarray(v, dtype=float).reshape(-1).tolist()
+        except (TypeError, ValueError):
+            raise InvalidGains(f"{controller}: gain {g!r} is not numeric: {v!r}") from None
+    return out

@@ -11,8 +11,9 @@ and limits, the tool frame, and where the file came from.
 
 A URDF is untrusted input. Before Pinocchio sees it, :func:`load_robot` parses it itself
 with bounds (:data:`MAX_URDF_BYTES`, :data:`MAX_XML_DEPTH`, :data:`MAX_XML_ELEMENTS`,
-:data:`MAX_LINKS`, :data:`MAX_MOVABLE_JOINTS`; no DOCTYPE or entity declarations), checks
-the masses, inertias and axes, and resolves every visual mesh (and texture) path itself:
+:data:`MAX_LINKS`, :data:`MAX_MOVABLE_JOINTS`, :data:`MAX_VISUALS`, :data:`MAX_MESH_BYTES`;
+no DOCTYPE or entity declarations), checks the masses, inertias and axes, and resolves
+every visual mesh (and texture) path itself:
 
 * ``package://NAME/rest`` (or ``model://``): ``D/NAME/rest`` for a directory ``D`` given in
   ``package_dirs`` (or ``D/rest`` when ``D`` is itself named ``NAME``), else
@@ -139,6 +140,11 @@ MAX_LINKS = 1_000
 #: (100 joints: ~70 MB; 200: ~500 MB; 400: 4 GB). TIAGo dual-arm, the largest
 #: example-robot-data model, has 101.
 MAX_MOVABLE_JOINTS = 150
+#: Most visual elements accepted (each mesh is read by assimp, ~1.6 ms for a tiny one;
+#: TIAGo dual-arm has 111).
+MAX_VISUALS = 1_000
+#: Largest mesh file accepted [bytes] (example-robot-data's largest, Go1's trunk, is 29 MB).
+MAX_MESH_BYTES = 200_000_000
 #: Relative tolerance of the mass-matrix check: ``M(q)`` counts as singular when its
 #: smallest eigenvalue is below this times its largest.
 SINGULAR_RTOL = 1e-12
@@ -344,7 +350,7 @@ def _parse_bounded(text: bytes, path: Path) -> ET.Element:
     parser.StartDoctypeDeclHandler = refuse_doctype
     parser.EntityDeclHandler = refuse_doctype
     parser.UnparsedEntityDeclHandler = refuse_doctype
-    parser.ExternalEntityRefHandler = refuse_doctype
+    parser.ExternalEntityRefHandler = refuse_doctype  # type: ignore[assignment]
     parser.StartElementHandler = start
     parser.EndElementHandler = end
     parser.CharacterDataHandler = builder.data
@@ -370,6 +376,10 @@ def _check_xml(path: Path) -> ET.Element:
     links = root.findall("link")
     if len(links) > MAX_LINKS:
         raise InvalidURDF(f"{path}: {len(links)} links; at most {MAX_LINKS} are allowed")
+    visuals = sum(len(link.findall("visual")) for link in links)
+    if visuals > MAX_VISUALS:
+        raise InvalidURDF(f"{path}: {visuals} visual elements; at most {MAX_VISUALS} are "
+                          "allowed")
     movable = [j for j in root.findall("joint") if j.get("type") != "fixed"]
     if len(movable) > MAX_MOVABLE_JOINTS:
         raise InvalidURDF(f"{path}: {len(movable)} movable joints; at most "
@@ -509,6 +519,10 @@ class _MeshResolver:
                 escaped = escaped or real
                 continue
             if real.is_file():
+                size = real.stat().st_size
+                if size > MAX_MESH_BYTES:
+                    raise InvalidURDF(f"{where}: {real} has {size} bytes, more than the "
+                                      f"{MAX_MESH_BYTES} allowed")
                 return real
         if escaped is not None:
             allowed = ", ".join(str(r.resolve()) for r in candidates[0][1])

@@ -29,7 +29,7 @@ from .exceptions import ConfigError, Diverged
 from .perturbations import Disturbance, Friction
 from .references import Reference
 
-__all__ = ["SimResult", "simulate", "time_grid"]
+__all__ = ["MAX_STEPS", "SimResult", "control_steps", "simulate", "time_grid"]
 
 
 @dataclass(frozen=True)
@@ -117,22 +117,40 @@ def _native_stepper(plant: Dynamics, backend: str, batch: int, fv, fs, smooth: b
     return native.stepper(batch, fv, fs, smooth, eps, threads=plant._threads(batch))
 
 
-def time_grid(duration: float, h: float) -> np.ndarray:
-    """The control instants ``0, h, 2h, ..., duration`` [s], shape (steps + 1,).
+#: Largest number of control steps of one run (memory and time stay bounded).
+MAX_STEPS = 10_000_000
+
+
+def control_steps(duration: float, h: float) -> int:
+    """The number of control periods in ``duration`` [s] at ``h`` [s], validated.
 
     Raises:
-        ConfigError: ``h`` not > 0, ``duration`` not > 0, or not a whole number of periods.
+        ConfigError: ``h`` not > 0, ``duration`` not > 0, not a whole number of periods, or
+            more than :data:`MAX_STEPS` of them.
     """
     if not (np.isfinite(h) and h > 0):
         raise ConfigError(f"the control period h must be > 0 s, got {h}")
     if not (np.isfinite(duration) and duration > 0):
         raise ConfigError(f"the duration must be > 0 s, got {duration}")
     steps = round(duration / h)
+    if steps > MAX_STEPS:
+        raise ConfigError(f"a duration of {duration:g} s at h = {h:g} s is {steps:.3g} control "
+                          f"periods; at most {MAX_STEPS:.0e} are allowed (a larger h or a "
+                          "shorter run)")
     if steps < 1 or abs(steps * h - duration) > 1e-9 * max(1.0, duration):
         raise ConfigError(
             f"the duration ({duration} s) must be a whole number of control periods ({h} s)"
         )
-    return np.arange(steps + 1) * h
+    return int(steps)
+
+
+def time_grid(duration: float, h: float) -> np.ndarray:
+    """The control instants ``0, h, 2h, ..., duration`` [s], shape (steps + 1,).
+
+    Raises:
+        ConfigError: see :func:`control_steps`.
+    """
+    return np.arange(control_steps(duration, h) + 1) * h
 
 
 def simulate(

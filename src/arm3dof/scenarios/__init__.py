@@ -8,6 +8,7 @@ so a typo never silently falls back to a default. Users can load their own file 
 from __future__ import annotations
 
 import logging
+import math
 import sys
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -75,15 +76,17 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: malformed TOML ({exc})") from None
     except (IsADirectoryError, PermissionError) as exc:
         raise ConfigError(f"cannot read {path}: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text (TOML files are UTF-8)") from None
 
 
 def _floats(x: Any, where: str, n: int | None = None) -> tuple[float, ...]:
     try:
         arr = np.atleast_1d(np.asarray(x, dtype=float))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{where} must be a list of numbers, got {x!r}") from None
-    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{where} must be a list of finite numbers, got {x!r}")
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{where} must be a non-empty list of finite numbers, got {x!r}")
     if n is not None and arr.size not in (1, n):
         raise ConfigError(f"{where} has {arr.size} values; expected 1 or {n} (one per joint)")
     if n is not None and arr.size == 1:
@@ -105,7 +108,11 @@ def _integer(x: Any, where: str) -> int:
 
 
 def _number(x: Any, where: str, positive: bool = True) -> float:
-    if isinstance(x, bool) or not isinstance(x, int | float) or not np.isfinite(x):
+    try:
+        ok = not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(float(x))
+    except OverflowError:
+        ok = False
+    if not ok:
         raise ConfigError(f"{where} must be a finite number, got {x!r}")
     if positive and not x > 0:
         raise ConfigError(f"{where} must be > 0, got {x}")
@@ -167,6 +174,9 @@ class Scenario:
         """
         if (robot.is_thesis_arm() or self.robot == robot.name) and robot.nv == self.n:
             return self
+        if robot.is_thesis_arm():
+            raise ConfigError(f"scenario {self.name!r} is for {self.n} joints; the thesis arm "
+                              f"{robot.name!r} has {robot.nv}")
         table = _keys(self.data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
         n = robot.nv
         start = _start_configuration(robot, table.get("start", "auto"))
@@ -232,6 +242,12 @@ class Scenario:
         duration: float | None = None,
     ) -> Scenario:
         """A copy with command-line overrides applied (None keeps the scenario's value)."""
+        out = self._with_options(h=h, substeps=substeps, seed=seed, duration=duration)
+        _check_times(out)
+        return out
+
+    def _with_options(self, *, h: float | None, substeps: int | None, seed: int | None,
+                      duration: float | None) -> Scenario:
         out = self
         if h is not None:
             out = replace(out, h=_number(h, "h"))
@@ -322,6 +338,8 @@ def _disturbance(table: Any, seed: int) -> Disturbance:
     pulses = table.get("pulse", [])
     if isinstance(pulses, dict):
         pulses = [pulses]
+    if not isinstance(pulses, list):
+        raise ConfigError(f"disturbance.pulse must be a table or a list of tables, got {pulses!r}")
     out = []
     for i, p in enumerate(pulses):
         _keys(p, _SECTIONS["pulse"], f"[[disturbance.pulse]] #{i + 1}")
@@ -374,7 +392,7 @@ def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenar
     open_loop = data.get("open_loop", False)
     if not isinstance(open_loop, bool):
         raise ConfigError(f"open_loop must be true or false, got {open_loop!r}")
-    return Scenario(
+    sc = Scenario(
         name=name,
         description=str(data.get("description", "")),
         duration=_number(data.get("duration", 10.0), "duration"),
@@ -389,6 +407,14 @@ def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenar
         data=data,
         seed=seed,
     )
+    _check_times(sc)
+    return sc
+
+
+def _check_times(sc: Scenario) -> None:
+    from ..simulate import control_steps
+
+    control_steps(sc.duration, sc.h)
 
 
 def _builtin_dir() -> Path:
