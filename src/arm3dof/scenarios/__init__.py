@@ -80,13 +80,18 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not UTF-8 text (TOML files are UTF-8)") from None
 
 
+def _short(x: Any, limit: int = 60) -> str:
+    text = repr(x)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _floats(x: Any, where: str, n: int | None = None) -> tuple[float, ...]:
     try:
         arr = np.atleast_1d(np.asarray(x, dtype=float))
     except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{where} must be a list of numbers, got {x!r}") from None
+        raise ConfigError(f"{where} must be a list of numbers, got {_short(x)}") from None
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{where} must be a non-empty list of finite numbers, got {x!r}")
+        raise ConfigError(f"{where} must be a non-empty list of finite numbers, got {_short(x)}")
     if n is not None and arr.size not in (1, n):
         raise ConfigError(f"{where} has {arr.size} values; expected 1 or {n} (one per joint)")
     if n is not None and arr.size == 1:
