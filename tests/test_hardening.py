@@ -225,9 +225,7 @@ CASES = [
     case("scenario-unknown", "run stepp --out out", 3, "did you mean 'step'"),
     case("controller-unknown", "run step --controller pidd --out out", 2, "invalid choice"),
     case("controller-unknown-did-you-mean", "run step --controller pidd --out out", 2,
-         "did you mean 'pid'",
-         xfail="cli.py: --controller (and tune's controller) use argparse choices, which "
-               "give no 'did you mean' on Python < 3.14"),
+         "did you mean 'pid'"),
     case("reference-kind-unknown", "run in/bad_kind.toml --out out", 3, "did you mean 'step'"),
     # gains
     case("gains-wrong-length", f"{RUN} --gains in/short.toml", 3, "has 2 values"),
@@ -381,11 +379,6 @@ sys.exit(main())
 """
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: arm3dof/__init__.py imports numpy, pinocchio, "
-                   "... eagerly, so Ctrl-C while `from arm3dof.cli import main` runs (the "
-                   "first ~0.3 s) is a KeyboardInterrupt traceback, not exit 130; make the "
-                   "package's public names lazy (module __getattr__) or catch "
-                   "KeyboardInterrupt in __main__/the entry point")
 def test_ctrl_c_while_importing(tmp_path):
     proc = subprocess.run([PY, "-c", _INTERRUPT_AT_IMPORT], cwd=tmp_path,
                           capture_output=True, text=True, timeout=60)

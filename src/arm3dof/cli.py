@@ -155,6 +155,22 @@ def thesis_comparison(exp) -> str:
     return "\n".join(lines)
 
 
+def _choice(allowed: Sequence[str]):
+    """An argparse type accepting one of ``allowed``, with a "did you mean" otherwise."""
+    import difflib
+
+    def check(text: str) -> str:
+        if text in allowed:
+            return text
+        close = difflib.get_close_matches(text, allowed, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {text!r} (choose from {', '.join(allowed)}){hint}")
+
+    check.__name__ = "choice"
+    return check
+
+
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -562,7 +578,8 @@ def get_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="simulate a scenario and write its results")
     _add_run_options(p)
-    p.add_argument("--controller", choices=CONTROLLER_CHOICES, default="stsmc",
+    p.add_argument("--controller", type=_choice(CONTROLLER_CHOICES), default="stsmc",
+                   metavar="{" + ",".join(CONTROLLER_CHOICES) + "}",
                    help="controller (default stsmc, the thesis's proposal)")
     p.set_defaults(func=cmd_run)
 
@@ -571,7 +588,8 @@ def get_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("tune", help="tune a controller's gains by PSO (pyswarms)")
-    p.add_argument("controller", choices=("pid", "smc", "stsmc"))
+    p.add_argument("controller", type=_choice(("pid", "smc", "stsmc")),
+                   metavar="{pid,smc,stsmc}")
     p.add_argument("--scenario", default="step", help="scenario to tune on (default step)")
     _add_robot(p)
     p.add_argument("--swarm", type=int, default=50, help="particles (default 50)")
