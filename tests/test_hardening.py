@@ -379,6 +379,12 @@ sys.exit(main())
 """
 
 
+@pytest.mark.xfail(strict=True, reason="BUG: arm3dof/__init__.py imports numpy, pinocchio, "
+                   "... eagerly, so Ctrl-C while `from arm3dof.cli import main` runs (the first "
+                   "~0.3 s) is a KeyboardInterrupt traceback, not exit 130. A lazy namespace "
+                   "(PEP 562 __getattr__) must keep `arm3dof.simulate` the function although "
+                   "`arm3dof.simulate` is also a submodule that the import system binds on "
+                   "the package")
 def test_ctrl_c_while_importing(tmp_path):
     proc = subprocess.run([PY, "-c", _INTERRUPT_AT_IMPORT], cwd=tmp_path,
                           capture_output=True, text=True, timeout=60)

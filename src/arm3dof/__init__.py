@@ -9,71 +9,28 @@ The public API::
 
 __version__ = "0.1.0"
 
-import importlib
-from typing import Any
-
-#: public name -> the module that defines it, imported on first use (PEP 562): the
-#: command starts (and stops on Ctrl-C) without waiting for NumPy and Pinocchio.
-_EXPORTS: dict[str, str] = {
-    "Arm3dofError": "exceptions",
-    "ConfigError": "exceptions",
-    "Controller": "controllers",
-    "Disturbance": "perturbations",
-    "Diverged": "exceptions",
-    "Dynamics": "dynamics",
-    "Experiment": "experiment",
-    "Friction": "perturbations",
-    "InvalidGains": "exceptions",
-    "InvalidURDF": "exceptions",
-    "Noise": "perturbations",
-    "PID": "controllers",
-    "PlantChange": "mismatch",
-    "Pulse": "perturbations",
-    "Ramp": "references",
-    "Robot": "robot",
-    "RunMetrics": "metrics",
-    "SMC": "controllers",
-    "STSMC": "controllers",
-    "Scenario": "scenarios",
-    "Setpoints": "references",
-    "SimResult": "simulate",
-    "Sine": "references",
-    "Step": "references",
-    "StepInfo": "metrics",
-    "UnknownName": "exceptions",
-    "UnknownRobot": "exceptions",
-    "UnreachablePoint": "exceptions",
-    "UnsupportedModel": "exceptions",
-    "available_robots": "robot",
-    "available_scenarios": "scenarios",
-    "cost_j": "metrics",
-    "get_controller": "controllers",
-    "load_gains": "scenarios",
-    "load_robot": "robot",
-    "load_scenario": "scenarios",
-    "plant_model": "mismatch",
-    "run_experiment": "experiment",
-    "run_metrics": "metrics",
-    "run_sweep": "sweep",
-    "simulate": "simulate",
-    "step_info": "metrics",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """Import a public name from its module on first use."""
-    try:
-        module = _EXPORTS[name]
-    except KeyError:
-        raise AttributeError(f"module 'arm3dof' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
-
+from .controllers import PID, SMC, STSMC, Controller, get_controller  # noqa: E402
+from .dynamics import Dynamics  # noqa: E402
+from .exceptions import (  # noqa: E402
+    Arm3dofError,
+    ConfigError,
+    Diverged,
+    InvalidGains,
+    InvalidURDF,
+    UnknownName,
+    UnknownRobot,
+    UnreachablePoint,
+    UnsupportedModel,
+)
+from .experiment import Experiment, run_experiment  # noqa: E402
+from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info  # noqa: E402
+from .mismatch import PlantChange, plant_model  # noqa: E402
+from .perturbations import Disturbance, Friction, Noise, Pulse  # noqa: E402
+from .references import Ramp, Setpoints, Sine, Step  # noqa: E402
+from .robot import Robot, available_robots, load_robot  # noqa: E402
+from .scenarios import Scenario, available_scenarios, load_gains, load_scenario  # noqa: E402
+from .simulate import SimResult, simulate  # noqa: E402
+from .sweep import run_sweep  # noqa: E402
 
 __all__ = [
     "PID",
