@@ -160,9 +160,9 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], workers: int) -> lis
 class _NoDrift(ISTSMC):
     """ISTSMC whose prediction leaves out the drift ``d`` (for the document's 'why')."""
 
-    def prediction(self, q, v, ed):  # type: ignore[override]
-        _, b = super().prediction(q, v, ed)
-        return np.zeros_like(b), b
+    def prediction(self, ops, g, q, v, ed):  # type: ignore[override]
+        _, b = super().prediction(ops, g, q, v, ed)
+        return 0.0 * b, b
 
 
 def h_facts() -> dict[str, float]:

@@ -30,7 +30,8 @@ class PDGravity(Controller):
         m = design.inertia  # effective inertia per joint [kg·m²]
         return {"kp": m * design.wn**2, "kd": 2 * design.zeta * m * design.wn}
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):
-        u = self.model.gravity(q) - self.gains["kp"] * self.error(q, q_ref) \
-            - self.gains["kd"] * (v - v_ref)
-        return self.saturate(u), None
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):
+        """The law, written once against ``ops`` (NumPy arrays, or CasADi symbols for the
+        native loop): returns the torque, no sliding variable, no internal state."""
+        u = ops.gravity(q) - g["kp"] * self.error(q, q_ref, ops) - g["kd"] * (v - v_ref)
+        return self.saturate(u, ops), None, {}

@@ -84,36 +84,37 @@ class ASTA(Controller):
         return {**base, "gamma": np.asarray(base["k1"], dtype=float).copy(),
                 "mu": cls.STEADY_ERROR * np.asarray(base["c"], dtype=float)}
 
-    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
-        super().reset(h, wrap)
-        self._w = np.zeros((self.batch, self.n))
-        self._prev = np.zeros((self.batch, self.n))
-        self.k1 = self.gains["k1"].copy()  # (B, n) the adapted gain [N·m/(rad/s)^½]
+    state_names = ("w", "prev", "k1")
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """``w`` and the previous integrand zero; the adapted gain ``k1`` at its floor."""
+        return {**super().initial_state(), "k1": self.gains["k1"].copy()}
+
+    @property
+    def k1(self) -> np.ndarray:
+        """The adapted twisting gain [N·m/(rad/s)^½], (B, n)."""
+        return self.state["k1"]
 
     @property
     def k2(self) -> np.ndarray:
         """The adapted integral gain ``k2 k1(t) / k1`` [N·m/s], (B, n)."""
-        g = self.gains
-        return g["k2"] * (self.k1 / g["k1"])
+        return self.gains["k2"] * (self.k1 / self.gains["k1"])
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        g, h = self.gains, self.h
-        s = g["c"] * self.error(q, q_ref) + (v - v_ref)
-        sw = switch(s, self.switching, self.eps)
-        term = -self.k2 * sw
-        dw = 0.5 * h * (term + self._prev)
-        self._w += dw
-        self._prev = term
-        u = self.feedforward(q, v, v_ref, a_ref, moving)
-        u -= self.k1 * np.sqrt(np.abs(s)) * sw
-        u += self._w
-        grow = np.where(np.abs(s) > g["mu"], h, -h) * g["gamma"]
-        wind = self.winding_up(u, dw)
-        if wind is not None:
-            if wind.any():  # anti-windup: undo this step's integration
-                self._w -= np.where(wind, dw, 0.0)
-                u -= np.where(wind, dw, 0.0)
-            saturated = np.abs(u) > self.torque_limit  # a larger gain would not act
-            grow = np.where(saturated & (grow > 0), 0.0, grow)
-        self.k1 = np.maximum(g["k1"], self.k1 + grow)  # used from the next sample on
-        return self.saturate(u), s
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        h, k1 = self.h, state["k1"]
+        s = g["c"] * self.error(q, q_ref, ops) + (v - v_ref)
+        sw = switch(s, self.switching, self.eps, ops)
+        term = -(g["k2"] * (k1 / g["k1"])) * sw
+        dw = 0.5 * h * (term + state["prev"])
+        w = state["w"] + dw
+        u = self.feedforward(ops, g, q, v, v_ref, a_ref)
+        u = u - k1 * ops.sqrt(ops.abs(s)) * sw + w
+        grow = ops.where(ops.abs(s) > g["mu"], h, -h) * g["gamma"]
+        wind = self.winding_up(u, dw, ops)
+        if wind is not None:  # anti-windup: undo this step's integration
+            undo = ops.where(wind, dw, 0.0)
+            w, u = w - undo, u - undo
+            saturated = ops.abs(u) > ops.const(self.torque_limit)  # a larger gain would not act
+            grow = ops.where(ops.logical_and(saturated, grow > 0), 0.0, grow)
+        k1 = ops.maximum(g["k1"], k1 + grow)  # used from the next sample on
+        return self.saturate(u, ops), s, {"w": w, "prev": term, "k1": k1}

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..exceptions import ConfigError, InvalidGains
 from ..model.dynamics import Dynamics
+from .ops import NumpyOps, Ops
 
 __all__ = ["OPTIONS", "SLOW_RATE", "Controller", "Design", "GainArray", "switch"]
 
@@ -39,13 +40,15 @@ SLOW_RATE = 0.5
 OPTIONS = ("law", "switching", "eps", "torque_limit", "anti_windup")
 
 
-def switch(s: np.ndarray, kind: Switching, eps: float) -> np.ndarray:
-    """The switching function: ``sign(s)``, ``tanh(s/eps)`` or ``clip(s/eps, −1, 1)``."""
+def switch(s: Any, kind: Switching, eps: float, ops: Ops | None = None) -> Any:
+    """The switching function: ``sign(s)``, ``tanh(s/eps)`` or ``clip(s/eps, −1, 1)``
+    (with ``ops``'s functions, NumPy's by default)."""
+    xp: Any = np if ops is None else ops
     if kind == "tanh":
-        return np.tanh(s / eps)
+        return xp.tanh(s / eps)
     if kind == "sign":
-        return np.sign(s)
-    return np.clip(s / eps, -1.0, 1.0)
+        return xp.sign(s)
+    return xp.clip(s / eps, -1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -311,7 +314,8 @@ class Controller(ABC):
             self.torque_limit = lim
         self.h = 0.01
         self.wrap: np.ndarray | None = None
-        self._zeros = np.zeros((self.batch, self.n))
+        self.ops: Ops = NumpyOps(model, self.batch)
+        self.state: dict[str, np.ndarray] = {}
 
     # -- gains ---------------------------------------------------------------------------
     def _check_gain(self, g: str, value: GainArray) -> np.ndarray:
@@ -385,6 +389,18 @@ class Controller(ABC):
         return np.concatenate(parts, axis=1)
 
     # -- evaluation ----------------------------------------------------------------------
+    #: names of the law's internal state (integrals, adapted gains), each (n,) per run
+    state_names: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def native_law(cls) -> bool:
+        """Whether the law is written as :meth:`control` (and so runs in the native loop)."""
+        return cls.control is not Controller.control
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """The internal state at the start of a run, each (B, n): zeros unless a law says."""
+        return {name: np.zeros((self.batch, self.n)) for name in self.state_names}
+
     def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
         """Clear the internal state (integrals) before a run with control period ``h`` [s].
 
@@ -392,45 +408,69 @@ class Controller(ABC):
         """
         self.h = float(h)
         self.wrap = None if wrap is None or not np.any(wrap) else np.asarray(wrap, dtype=bool)
+        self.state = self.initial_state()
 
-    def error(self, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+    def error(self, q: Any, q_ref: Any, ops: Ops | None = None) -> Any:
         """Position error ``e = q − q_ref`` [rad], wrapped to [−π, π) on continuous joints."""
-        e = q - q_ref
-        if self.wrap is not None:
-            e[:, self.wrap] = np.remainder(e[:, self.wrap] + np.pi, 2 * np.pi) - np.pi
-        return e
+        return (ops or self.ops).wrapped(q - q_ref, self.wrap)
 
-    def feedforward(
-        self, q: np.ndarray, v: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray,
-        moving: bool,
-    ) -> np.ndarray:
-        """``M(q) a + C(q, v) θ̇r + G(q)`` [N·m], (B, n), with ``a = θ̈r`` (thesis law)."""
-        acc = np.broadcast_to(a_ref, q.shape)
-        if self.law == "full":
-            acc = acc - self.gains["c"] * (v - v_ref)
-        u = self.model.rnea(q, self._zeros, acc)
-        if moving:
-            u += self.model.coriolis_times(q, v, np.broadcast_to(v_ref, q.shape))
-        return u
+    def feedforward(self, ops: Ops, g: Mapping[str, Any], q: Any, v: Any, v_ref: Any,
+                    a_ref: Any) -> Any:
+        """``M(q) a + C(q, v) θ̇r + G(q)`` [N·m] with ``a = θ̈r`` (thesis law) or
+        ``θ̈r − c∘ė`` (``full``), from the controller's model; ``g`` the gains."""
+        acc = a_ref - g["c"] * (v - v_ref) if self.law == "full" else a_ref
+        return ops.rnea(q, ops.zeros(), acc) + ops.coriolis_times(q, v, v_ref)
 
-    def saturate(self, u: np.ndarray) -> np.ndarray:
-        """Apply the torque limits (in place) if any."""
-        if self.torque_limit is not None:
-            np.clip(u, -self.torque_limit, self.torque_limit, out=u)
-        return u
+    def saturate(self, u: Any, ops: Ops | None = None) -> Any:
+        """``u`` within the torque limits, if any."""
+        if self.torque_limit is None:
+            return u
+        ops = ops or self.ops
+        lim = ops.const(self.torque_limit)
+        return ops.clip(u, -lim, lim)
 
-    def winding_up(self, u: np.ndarray, d_integral: np.ndarray) -> np.ndarray | None:
-        """Anti-windup by conditional integration (clamping), (B, n) bool or None.
+    def winding_up(self, u: Any, d_integral: Any, ops: Ops | None = None) -> Any:
+        """Anti-windup by conditional integration (clamping): a (B, n) condition, or None.
 
         True where the unsaturated torque ``u`` is beyond its limit and this step's change of
         the integral term's torque ``d_integral`` pushes it further out: the integrator
         update is then skipped for that run and joint, so the integral cannot wind up while
-        the actuator saturates. None without torque limits.
+        the actuator saturates. None without torque limits (or without anti-windup).
         """
         if self.torque_limit is None or not self.anti_windup:
             return None
-        beyond = np.abs(u) > self.torque_limit
-        return beyond & (np.sign(d_integral) == np.sign(u))
+        ops = ops or self.ops
+        beyond = ops.abs(u) > ops.const(self.torque_limit)
+        return ops.logical_and(beyond, ops.sign(d_integral) == ops.sign(u))
+
+    def control(self, ops: Ops, g: Mapping[str, Any], state: Mapping[str, Any], q: Any,
+                v: Any, q_ref: Any, v_ref: Any, a_ref: Any,
+                ) -> tuple[Any, Any, dict[str, Any]]:
+        """The law, once for the NumPy and the native path (:mod:`arm3dof.controllers.ops`).
+
+        Args:
+            ops: the array namespace to compute with.
+            g: the gains by name. state: the internal state by name (:attr:`state_names`).
+            q, v: the measured state [rad, rad/s]. q_ref, v_ref, a_ref: the reference.
+
+        Returns:
+            ``(u, s, state)``: the torque [N·m] (saturated), the sliding variable (or None
+            for a law without one) and the state after this sample.
+        """
+        raise NotImplementedError(f"{self.name} implements compute(), not control()")
+
+    def compute(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
+        a_ref: np.ndarray, moving: bool,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Torque ``u`` [N·m] (B, n) at state ``q, v`` and the sliding variable (or None).
+
+        Called once per control period, in time order, after :meth:`reset`. A law written as
+        :meth:`control` gets this; one written directly here runs on the NumPy path only.
+        """
+        u, s, self.state = self.control(self.ops, self.gains, self.state, q, v, q_ref,
+                                        v_ref, a_ref)
+        return u, s
 
     def switching_df(self, amplitude: float, root: bool = False) -> float:
         """The describing function of ``sw(s)`` (or, with ``root``, of ``|s|^½ sw(s)``) at
@@ -453,13 +493,3 @@ class Controller(ABC):
         feed-forward [N·m/(rad/s)], for the limit-cycle prediction of
         :mod:`arm3dof.describing`; None for a law without one (the default)."""
         return None
-
-    @abstractmethod
-    def compute(
-        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
-        a_ref: np.ndarray, moving: bool,
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Torque ``u`` [N·m] (B, n) at state ``q, v`` and the sliding variable (or None).
-
-        Called once per control period, in time order, after :meth:`reset`.
-        """

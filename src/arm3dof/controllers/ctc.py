@@ -69,8 +69,6 @@ class CTC(Controller):
         (which limits the diagonal laws' defaults) does not limit its own."""
         return None
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        g = self.gains
-        acc = a_ref - g["kd"] * (v - v_ref) - g["kp"] * self.error(q, q_ref)
-        u = self.model.rnea(q, v, acc)
-        return self.saturate(u), None
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        acc = a_ref - g["kd"] * (v - v_ref) - g["kp"] * self.error(q, q_ref, ops)
+        return self.saturate(ops.rnea(q, v, acc), ops), None, {}

@@ -64,37 +64,40 @@ law with saturation built in; it is not implemented here.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .base import Controller, Design
+from .ops import Ops
 from .registry import register
 from .stsmc import STSMC
 
 __all__ = ["ISTSMC"]
 
 
-def implicit_twist(z: np.ndarray, alpha: np.ndarray,
-                   beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def implicit_twist(z: Any, alpha: Any, beta: Any, ops: Ops | None = None) -> tuple[Any, Any]:
     """Solve ``x + α |x|^½ sgn(x) + β Sgn(x) ∋ z`` for ``x``; also the selected sign ``σ``.
 
     Args:
         z: the predicted sliding variable without the law's own terms [rad/s], any shape.
         alpha: ``h b k1`` [(rad/s)^½], >= 0, broadcastable to ``z``.
         beta: ``h² b k2`` [rad/s], >= 0, broadcastable to ``z``.
+        ops: the array namespace (:mod:`arm3dof.controllers.ops`); NumPy by default.
 
     Returns:
         ``(r, σ)``: ``r = |x|^½`` [(rad/s)^½] and ``σ ∈ Sgn(x)`` (``z/β`` in the dead zone),
         so that ``x = sgn(z) r²``.
     """
-    excess = np.abs(z) - beta
+    xp: Any = np if ops is None else ops
+    excess = xp.abs(z) - beta
     outside = excess > 0
-    room = np.where(outside, excess, 0.0)
-    root = np.sqrt(alpha * alpha + 4.0 * room)
+    room = xp.where(outside, excess, 0.0)
+    root = xp.sqrt(alpha * alpha + 4.0 * room)
     denom = alpha + root
-    r = np.where(outside, 2.0 * room / np.where(denom > 0, denom, 1.0), 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inside = np.where(beta > 0, z / np.where(beta > 0, beta, 1.0), 0.0)
-    sigma = np.where(outside, np.sign(z), np.clip(inside, -1.0, 1.0))
+    r = xp.where(outside, 2.0 * room / xp.where(denom > 0, denom, 1.0), 0.0)
+    inside = xp.where(beta > 0, z / xp.where(beta > 0, beta, 1.0), 0.0)
+    sigma = xp.where(outside, xp.sign(z), xp.clip(inside, -1.0, 1.0))
     return r, sigma
 
 
@@ -129,46 +132,30 @@ class ISTSMC(Controller):
     def default_gains(cls, design: Design) -> dict[str, np.ndarray]:
         return STSMC.default_gains(design)
 
-    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
-        super().reset(h, wrap)
-        self._w = np.zeros((self.batch, self.n))
+    state_names = ("w",)
 
-    def inverse_inertia(self, q: np.ndarray) -> np.ndarray:
-        """``M⁻¹(q)`` of the controller's model [1/(kg·m²)], (B, n, n), column by column
-        from batched forward dynamics: ``aba(q, 0, G(q) + e_i) = M⁻¹ e_i``."""
-        zero = np.zeros_like(q)
-        g = self.model.gravity(q)
-        cols = []
-        for i in range(self.n):
-            tau = g.copy()
-            tau[:, i] += 1.0
-            cols.append(self.model.aba(q, zero, tau))
-        return np.stack(cols, axis=2)
-
-    def prediction(self, q: np.ndarray, v: np.ndarray,
-                   ed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def prediction(self, ops: Ops, g: Any, q: Any, v: Any, ed: Any) -> tuple[Any, Any]:
         """The model's ``ṡ = d + b v`` at the sample: ``(d [rad/s²], b [rad/(s²·N·m)])``,
         each (B, n), with ``ed = ė`` [rad/s] (module docstring)."""
-        minv = self.inverse_inertia(q)
-        b = np.abs(minv).sum(axis=2)
-        d = -np.einsum("bij,bj->bi", minv, self.model.coriolis_times(q, v, ed))
+        minv = ops.inverse_inertia(q)
+        b = ops.abs_row_sum(minv)
+        d = -ops.matvec(minv, ops.coriolis_times(q, v, ed))
         if self.law == "thesis":
-            d += self.gains["c"] * ed
+            d = d + g["c"] * ed
         return d, b
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        g, h = self.gains, self.h
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        h, w = self.h, state["w"]
         ed = v - v_ref
-        s = g["c"] * self.error(q, q_ref) + ed
-        d, b = self.prediction(q, v, ed)
-        z = s + h * (d + b * self._w)
-        r, sigma = implicit_twist(z, h * b * g["k1"], h * h * b * g["k2"])
+        s = g["c"] * self.error(q, q_ref, ops) + ed
+        d, b = self.prediction(ops, g, q, v, ed)
+        z = s + h * (d + b * w)
+        r, sigma = implicit_twist(z, h * b * g["k1"], h * h * b * g["k2"], ops)
         dw = -h * g["k2"] * sigma
-        u = self.feedforward(q, v, v_ref, a_ref, moving)
-        u += -g["k1"] * r * np.sign(z) + self._w + dw
-        wind = self.winding_up(u, dw)
-        if wind is not None and wind.any():  # anti-windup: keep w where it would wind up
-            u -= np.where(wind, dw, 0.0)
-            dw = np.where(wind, 0.0, dw)
-        self._w += dw
-        return self.saturate(u), s
+        u = self.feedforward(ops, g, q, v, v_ref, a_ref)
+        u = u + (-g["k1"] * r * ops.sign(z) + w + dw)
+        wind = self.winding_up(u, dw, ops)
+        if wind is not None:  # anti-windup: keep w where it would wind up
+            u = u - ops.where(wind, dw, 0.0)
+            dw = ops.where(wind, 0.0, dw)
+        return self.saturate(u, ops), s, {"w": w + dw}

@@ -51,22 +51,17 @@ class PID(Controller):
         rate = np.minimum(design.slowest_rate(), kp / kd)  # the slowest decay [1/s]
         return {"kp": kp, "ki": 0.005 * rate * kp, "kd": kd}
 
-    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
-        super().reset(h, wrap)
-        self._z = np.zeros((self.batch, self.n))
-        self._e_prev = np.zeros((self.batch, self.n))
+    state_names = ("z", "e_prev")
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        e = self.error(q, q_ref)
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        e = self.error(q, q_ref, ops)
         ed = v - v_ref
-        dz = 0.5 * self.h * (e + self._e_prev)
-        self._z += dz
-        self._e_prev = e
-        g = self.gains
-        u = self.feedforward(q, v, v_ref, a_ref, moving)
-        u -= g["kp"] * e + g["kd"] * ed + g["ki"] * self._z
-        wind = self.winding_up(u, -g["ki"] * dz)
-        if wind is not None and wind.any():  # anti-windup: undo this step's integration
-            self._z -= np.where(wind, dz, 0.0)
-            u += np.where(wind, g["ki"] * dz, 0.0)
-        return self.saturate(u), None
+        dz = 0.5 * self.h * (e + state["e_prev"])
+        z = state["z"] + dz
+        u = self.feedforward(ops, g, q, v, v_ref, a_ref)
+        u = u - (g["kp"] * e + g["kd"] * ed + g["ki"] * z)
+        wind = self.winding_up(u, -g["ki"] * dz, ops)
+        if wind is not None:  # anti-windup: undo this step's integration
+            undo = ops.where(wind, dz, 0.0)
+            z, u = z - undo, u + g["ki"] * undo
+        return self.saturate(u, ops), None, {"z": z, "e_prev": e}

@@ -54,9 +54,8 @@ class SMC(Controller):
         g = self.gains
         return complex(g["k"][0, joint] + g["eta"][0, joint] * self.switching_df(amplitude))
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        g = self.gains
-        s = g["c"] * self.error(q, q_ref) + (v - v_ref)
-        u = self.feedforward(q, v, v_ref, a_ref, moving)
-        u -= g["k"] * s + g["eta"] * switch(s, self.switching, self.eps)
-        return self.saturate(u), s
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        s = g["c"] * self.error(q, q_ref, ops) + (v - v_ref)
+        u = self.feedforward(ops, g, q, v, v_ref, a_ref)
+        u = u - (g["k"] * s + g["eta"] * switch(s, self.switching, self.eps, ops))
+        return self.saturate(u, ops), s, {}

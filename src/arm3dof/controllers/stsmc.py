@@ -93,24 +93,18 @@ class STSMC(Controller):
         return complex(g["k1"][0, joint] * self.switching_df(amplitude, root=True)
                        + g["k2"][0, joint] * self.switching_df(amplitude) / (1j * omega))
 
-    def reset(self, h: float, wrap: np.ndarray | None = None) -> None:
-        super().reset(h, wrap)
-        self._w = np.zeros((self.batch, self.n))
-        self._prev = np.zeros((self.batch, self.n))
+    state_names = ("w", "prev")
 
-    def compute(self, q, v, q_ref, v_ref, a_ref, moving):  # type: ignore[override]
-        g = self.gains
-        s = g["c"] * self.error(q, q_ref) + (v - v_ref)
-        sw = switch(s, self.switching, self.eps)
+    def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
+        s = g["c"] * self.error(q, q_ref, ops) + (v - v_ref)
+        sw = switch(s, self.switching, self.eps, ops)
         term = -g["k2"] * sw
-        dw = 0.5 * self.h * (term + self._prev)
-        self._w += dw
-        self._prev = term
-        u = self.feedforward(q, v, v_ref, a_ref, moving)
-        u -= g["k1"] * np.sqrt(np.abs(s)) * sw
-        u += self._w
-        wind = self.winding_up(u, dw)
-        if wind is not None and wind.any():  # anti-windup: undo this step's integration
-            self._w -= np.where(wind, dw, 0.0)
-            u -= np.where(wind, dw, 0.0)
-        return self.saturate(u), s
+        dw = 0.5 * self.h * (term + state["prev"])
+        w = state["w"] + dw
+        u = self.feedforward(ops, g, q, v, v_ref, a_ref)
+        u = u - g["k1"] * ops.sqrt(ops.abs(s)) * sw + w
+        wind = self.winding_up(u, dw, ops)
+        if wind is not None:  # anti-windup: undo this step's integration
+            undo = ops.where(wind, dw, 0.0)
+            w, u = w - undo, u - undo
+        return self.saturate(u, ops), s, {"w": w, "prev": term}

@@ -125,7 +125,6 @@ def perturbation(res: SimResult, ctrl: Controller, plant: Dynamics | PlantBatch,
         raise ConfigError(f"{ctrl.name} has no sliding surface (gain c) to certify")
     batch, steps, n = res.q.shape
     c = ctrl.gains["c"]
-    moving = np.any(res.v_ref != 0, axis=1)
     phi = np.full((batch, steps, n), np.nan)
     b = np.full((batch, steps, n), np.nan)
     eye = np.eye(n)
@@ -145,7 +144,7 @@ def perturbation(res: SimResult, ctrl: Controller, plant: Dynamics | PlantBatch,
             ok = np.ones(batch, dtype=bool)
         q = np.where(ok[:, None], q, 0.0)
         v = np.where(ok[:, None], v, 0.0)
-        u_ff = ctrl.feedforward(q, v, res.v_ref[k], res.a_ref[k], bool(moving[k]))
+        u_ff = ctrl.feedforward(ctrl.ops, ctrl.gains, q, v, res.v_ref[k], res.a_ref[k])
         applied = np.where(ok[:, None], applied_all[:, k], 0.0)
         if tau_d is not None:
             applied = applied - tau_d[k]
