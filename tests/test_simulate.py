@@ -15,7 +15,7 @@ from arm3dof import PID, SMC, STSMC, load_gains, load_robot, load_scenario
 from arm3dof.controllers import OpenLoop
 from arm3dof.controllers.gains import tuning_bounds
 from arm3dof.exceptions import ConfigError, Diverged
-from arm3dof.model import native
+from arm3dof.native.build import compiler
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.perturbations import Disturbance, Friction, Pulse
 from arm3dof.references import Step
@@ -24,11 +24,11 @@ from arm3dof.simulate import simulate, time_grid
 
 CLASSES = {"pid": PID, "smc": SMC, "stsmc": STSMC}
 THESIS_ARM = load_robot("arm3dof")
-# The native step is built here if it is not cached (1-2 minutes the first time on a
-# machine); it is only skipped where it cannot be built (no casadi or no compiler).
-NATIVE = native.available(load_robot("arm3dof").model, compile_if_missing=True)
+# The native closed loop compiles in about a second per arm and law; it is only skipped
+# where there is no C compiler.
+NATIVE = compiler() is not None
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
-    not NATIVE, reason="the native plant step cannot be built here (see the log)"))]
+    not NATIVE, reason="no C compiler here"))]
 # a PID whose derivative gain makes RK4 at h = 0.01 s blow up within a few periods
 DIVERGING_KD = 2000.0
 
@@ -352,7 +352,7 @@ def test_batch_equals_runs_alone(dyn, name, backend):
             np.testing.assert_array_equal(getattr(res, attr)[b], getattr(alone, attr)[0])
 
 
-@pytest.mark.skipif(not NATIVE, reason="the native plant step cannot be built here")
+@pytest.mark.skipif(not NATIVE, reason="no C compiler here")
 @pytest.mark.parametrize("name", sorted(CLASSES))
 def test_native_and_numpy_plants_agree(dyn, name):
     sc = load_scenario("disturbance")

@@ -14,7 +14,7 @@ from arm3dof import load_gains, load_robot, load_scenario
 from arm3dof.controllers import get_controller
 from arm3dof.controllers.gains import default_gains, gains_toml, tuning_bounds
 from arm3dof.exceptions import ConfigError
-from arm3dof.model import native
+from arm3dof.native.build import compiler
 from arm3dof.studies.pso import (
     Objective,
     TuneConfig,
@@ -25,11 +25,11 @@ from arm3dof.studies.pso import (
 
 W = {"pid": 0.1, "smc": 0.05, "stsmc": 0.05}
 THESIS_ARM = load_robot("arm3dof")
-# The native step is built here if it is not cached (1-2 minutes the first time on a
-# machine); it is only skipped where it cannot be built (no casadi or no compiler).
-NATIVE = native.available(load_robot("arm3dof").model, compile_if_missing=True)
+# The native closed loop compiles in about a second per arm and law; it is only skipped
+# where there is no C compiler.
+NATIVE = compiler() is not None
 BACKENDS = ["numpy", pytest.param("native", marks=pytest.mark.skipif(
-    not NATIVE, reason="the native plant step cannot be built here (see the log)"))]
+    not NATIVE, reason="no C compiler here"))]
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,15 @@ The public API::
     exp = run_experiment(load_robot("arm3dof"), load_scenario("step"), ["stsmc"])
 """
 
+import os as _os
+
+# Pinocchio's parallel algorithms run on OpenMP, whose threads by default spin while they
+# wait; on a machine where another process wants a core that spinning steals the time the
+# work needs. Waiting passively costs nothing measurable when the machine is idle. OpenMP
+# reads this when it starts, so it is set before Pinocchio is imported (a user's own
+# setting is kept).
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 from .controllers import (  # noqa: E402
     PID,
     SMC,

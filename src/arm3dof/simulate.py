@@ -44,22 +44,6 @@ __all__ = [
 ]
 
 
-def _native_stepper(plant: Plant, backend: str, batch: int, fv, fs, smooth: bool,
-                    eps: float):
-    """The generated plant step if the backend asks for it and it can run, else None."""
-    if backend == "numpy":
-        return None
-    if backend not in ("auto", "native"):
-        raise ConfigError(f"backend must be 'auto', 'numpy' or 'native', got {backend!r}")
-    native = plant.native_plant(compile_if_missing=backend == "native")
-    if native is None:
-        if backend == "native":
-            raise ConfigError("the fast (native) plant step is not available here; see the "
-                              "log, or use backend 'numpy'")
-        return None
-    return native.stepper(batch, fv, fs, smooth, eps, threads=plant.threads_for(batch))
-
-
 #: Largest number of control steps of one run (memory and time stay bounded).
 MAX_STEPS = 10_000_000
 #: Largest number of RK4 steps of one run: control steps × substeps (time stays bounded).
@@ -190,6 +174,7 @@ def simulate(
     joint_names: tuple[str, ...] = (),
     actuator: Actuator | None = None,
     sensor: Sensor | None = None,
+    threads: int | None = None,
 ) -> SimResult:
     """Simulate ``controller.batch`` closed-loop runs of ``plant`` from ``q0, v0``.
 
@@ -208,12 +193,13 @@ def simulate(
         disturbance: disturbance torques on the plant (None: none).
         max_speed: a joint speed beyond this [rad/s] counts as divergence.
         on_divergence: ``"raise"``, ``"mark"``, or ``"auto"`` (raise for B = 1, else mark).
-        backend: the plant integration: ``"numpy"`` (Pinocchio's batched ABA between NumPy
-            RK4 stages, the reference), ``"native"`` (the same RK4 step generated as C from
-            Pinocchio's ABA for this model, :mod:`arm3dof.native`, built if needed), or
-            ``"auto"`` (native if already built for this model, else NumPy). The two agree
-            to rounding; a run near a discontinuity (sign friction at rest, a stability
-            boundary) can amplify that.
+        backend: ``"numpy"`` (the law on NumPy arrays, Pinocchio's batched ABA between NumPy
+            RK4 stages: the reference), ``"native"`` (the whole closed loop as generated C,
+            :mod:`arm3dof.native.loop`, compiled now if needed; raises if it cannot take the
+            problem), or ``"auto"`` (native if it can take the problem and is compiled,
+            else NumPy while it compiles in the background). The two agree to rounding; a
+            run near a discontinuity (sign friction at rest, a stability boundary) can
+            amplify that.
         wrap: (n,) bool, joints whose error wraps to [−π, π) (continuous joints; see
             :meth:`~arm3dof.robot.Robot.wrap_mask`).
         scenario: a name recorded in the result.
@@ -223,6 +209,8 @@ def simulate(
             step); its torque starts at the first command. None: the joint gets ``u``.
         sensor: what the controller measures (:mod:`arm3dof.sensor`: quantisation, noise,
             velocity estimate). None: the true state.
+        threads: threads of the native loop (None: the cores this process may use, never
+            more than the runs).
 
     Raises:
         Diverged: a run diverged and ``on_divergence`` says raise.
@@ -294,13 +282,26 @@ def simulate(
     fbuf = np.empty((batch, n))
     aba = plant.aba_kernel(batch)
     act = actuator if actuator is not None and actuator.active else None
-    if act is not None and backend == "native":
-        raise ConfigError("the native plant step holds the torque over a step; an actuator "
-                          "lag needs backend 'numpy' (or 'auto')")
-    native_step = None if act is not None else _native_stepper(
-        plant, backend, batch, None if fr is None else fv, None if fr is None else fs, smooth,
-        fr.eps if fr is not None else 1.0)
-    sense = sensor.start(x[0], x[1], h) if sensor is not None and sensor.active else None
+    controller.reset(h, wrap)
+    sensed = sensor is not None and sensor.active
+    from .native.loop import closed_loop
+
+    out = closed_loop(plant, controller, t=t, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref,
+                      tau_d=tau_d if disturbance is not None and disturbance.active else None,
+                      q0=x[0], v0=x[1], substeps=substeps, friction=fr, max_speed=max_speed,
+                      wrap=wrap, backend=backend, threads=threads,
+                      extras=act is not None or sensed)
+    if out is not None:
+        assert out.q is not None and out.v is not None and out.u is not None
+        div = out.diverged_k < t.size
+        if div.any() and mode == "raise":
+            b0 = int(np.flatnonzero(div)[0])
+            _raise_diverged(scenario, b0, float(t[out.diverged_k[b0]]), max_speed, h,
+                            substeps, np.flatnonzero(div).tolist())
+        return _result(t, out.q, out.v, out.u, out.s if controller.has_surface else None,
+                       None, div, out.diverged_k, q_ref, v_ref, a_ref, wrap, joint_names,
+                       controller, scenario, h)
+    sense = sensor.start(x[0], x[1], h) if sensor is not None and sensed else None
     tau_rec = np.empty((t.size, batch, n)) if act is not None else None
     tau_act: np.ndarray | None = None  # the actuator's torque at the period's start
     views = {id(st): (st[0].T, st[1].T) for st in (x, xs)}
@@ -317,7 +318,6 @@ def simulate(
         q_t, v_t = views[id(state)]
         aba(q_t, v_t, tau_t, acc_t)
 
-    controller.reset(h, wrap)
     for i in range(t.size):
         rec[i] = x
         qm, vm = (x[0], x[1]) if sense is None else sense.measure(x[0], x[1])
@@ -333,9 +333,7 @@ def simulate(
         u_held = u - tau_d[i]
         if diverged.any():
             u_held[diverged] = 0.0
-        if native_step is not None:
-            native_step(u_held, x[0], x[1], dt, substeps)
-        for j in range(0 if native_step is not None else substeps):
+        for j in range(substeps):
             if act is not None and tau_act is not None:  # the actuator at the stage times
                 start, mid, end = (act.response(tau_act, u, (j + f) * dt) - tau_d[i]
                                    for f in (0.0, 0.5, 1.0))
@@ -363,13 +361,8 @@ def simulate(
         if bad.any():
             runs = np.flatnonzero(bad)
             if mode == "raise":
-                raise Diverged(
-                    f"{scenario or 'simulation'}: run {runs[0]} diverged at t = {t[i + 1]:.4g} s "
-                    f"(non-finite state or |v| > {max_speed:g} rad/s); try smaller gains, a "
-                    f"smaller control period h (now {h} s) or more substeps (now {substeps})",
-                    time=float(t[i + 1]),
-                    runs=runs.tolist(),
-                )
+                _raise_diverged(scenario, int(runs[0]), float(t[i + 1]), max_speed, h,
+                                substeps, runs.tolist())
             diverged |= bad
             diverged_k[bad] = i + 1
         x[:, diverged] = x_start[:, diverged]  # park diverged runs; samples blanked below
@@ -379,19 +372,81 @@ def simulate(
     u_out = np.ascontiguousarray(u_rec.transpose(1, 0, 2))
     s_out = None if s_rec is None else np.ascontiguousarray(s_rec.transpose(1, 0, 2))
     tau_out = None if tau_rec is None else np.ascontiguousarray(tau_rec.transpose(1, 0, 2))
-    diverged_at = np.full(batch, np.nan)
     for b in np.flatnonzero(diverged):
-        kb = diverged_k[b]
-        diverged_at[b] = t[kb]
         for arr in (q_out, v_out, u_out, s_out, tau_out):
             if arr is not None:
-                arr[b, kb:] = np.nan
-    e_out = q_out - q_ref[None]
+                arr[b, diverged_k[b]:] = np.nan
+    return _result(t, q_out, v_out, u_out, s_out, tau_out, diverged, diverged_k, q_ref, v_ref,
+                   a_ref, wrap, joint_names, controller, scenario, h)
+
+
+def _raise_diverged(scenario: str, run: int, time: float, max_speed: float, h: float,
+                    substeps: int, runs: list[int]) -> None:
+    raise Diverged(
+        f"{scenario or 'simulation'}: run {run} diverged at t = {time:.4g} s (non-finite "
+        f"state or |v| > {max_speed:g} rad/s); try smaller gains, a smaller control period "
+        f"h (now {h} s) or more substeps (now {substeps})",
+        time=time,
+        runs=runs,
+    )
+
+
+def _result(t: np.ndarray, q: np.ndarray, v: np.ndarray, u: np.ndarray, s: np.ndarray | None,
+            tau: np.ndarray | None, diverged: np.ndarray, diverged_k: np.ndarray,
+            q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray, wrap: np.ndarray | None,
+            joint_names: tuple[str, ...], controller: Controller, scenario: str,
+            h: float) -> SimResult:
+    """The :class:`SimResult` of either path (samples after a divergence already NaN)."""
+    diverged_at = np.where(diverged, t[np.minimum(diverged_k, t.size - 1)], np.nan)
+    e_out = q - q_ref[None]
     if wrap is not None and np.any(wrap):
         e_out[..., wrap] = np.remainder(e_out[..., wrap] + np.pi, 2 * np.pi) - np.pi
     return SimResult(
-        t=t, q=q_out, v=v_out, u=u_out, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, e=e_out,
-        s=s_out, diverged=diverged, diverged_at=diverged_at,
+        t=t, q=q, v=v, u=u, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, e=e_out,
+        s=s, diverged=np.asarray(diverged, dtype=bool), diverged_at=diverged_at,
         joint_names=tuple(joint_names), controller=controller.name, scenario=scenario, h=h,
-        torque_limit=controller.torque_limit, tau=tau_out,
+        torque_limit=controller.torque_limit, tau=tau,
     )
+
+
+def simulate_cost(
+    plant: Plant, controller: Controller, reference: Reference, q0: np.ndarray,
+    v0: np.ndarray | None = None, *, w: float, duration: float = 10.0, h: float = 0.01,
+    substeps: int = 1, friction: Friction | None = None,
+    disturbance: Disturbance | None = None, max_speed: float = 1e3,
+    backend: Literal["auto", "numpy", "native"] = "auto", wrap: np.ndarray | None = None,
+    threads: int | None = None,
+) -> np.ndarray | None:
+    """The cost J (4.25) of every run, from the native loop without recording anything.
+
+    The arguments are :func:`simulate`'s (divergence marks: a diverged run costs inf); ``w``
+    is J's torque weight. Returns None where only the NumPy path can take the problem (see
+    :mod:`arm3dof.native.loop`): the caller then simulates and takes
+    :func:`arm3dof.metrics.cost_j` of the result, which is what this computes.
+    """
+    if backend == "numpy" or not isinstance(controller, Controller):
+        return None
+    n, batch = plant.nv, controller.batch
+    if controller.n != n or plant.nq != plant.nv:
+        return None
+    steps = control_steps(duration, h)
+    check_substeps(substeps, steps)
+    t = np.arange(steps + 1) * h
+    q_ref, v_ref, a_ref = (np.ascontiguousarray(x, dtype=float) for x in reference.sample(t))
+    if q_ref.shape != (t.size, n):
+        return None
+    x0 = _initial(q0, "q0", batch, n)
+    v_rows = np.zeros((batch, n)) if v0 is None else _initial(v0, "v0", batch, n)
+    _check_friction(friction, n)
+    tau_d = (disturbance.sample(t, n) if disturbance is not None and disturbance.active
+             else None)
+    controller.reset(h, _wrap(wrap, n))
+    from .native.loop import closed_loop
+
+    out = closed_loop(plant, controller, t=t, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref,
+                      tau_d=tau_d, q0=np.ascontiguousarray(x0, dtype=float),
+                      v0=np.ascontiguousarray(v_rows, dtype=float), substeps=substeps,
+                      friction=friction if friction is not None and friction.active else None,
+                      max_speed=float(max_speed), wrap=_wrap(wrap, n), backend=backend,
+                      threads=threads, cost_weight=float(w))
+    return None if out is None else out.cost

@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
-import time
 from pathlib import Path
 
 from ..controllers import CONTROLLERS, get_controller
-from ..exceptions import ConfigError
 from ..model.mismatch import PlantChange
 from ..outputs.rundir import claim_out_dir
 from ..studies import tuning
@@ -47,27 +44,9 @@ def _statistic(text: str) -> str | float:
     return q
 
 
-def _backend(plan: tuning.TuningPlan) -> str:
-    """The plant step the swarm runs on; builds the native one (announced) if asked."""
-    if plan.backend == "numpy":
-        return "numpy"
-    from ..model import native
-
-    model = plan.setup.robot.model if plan.setup.plant_model is None else plan.setup.plant_model
-    if not native.available(model):
-        print("building the fast plant step (once per machine, 1-2 minutes; "
-              "--backend numpy skips it)", file=sys.stderr, flush=True)
-        t0 = time.perf_counter()
-        ok = native.available(model, compile_if_missing=True)
-        if ok:
-            print(f"built in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-        elif plan.backend == "native":
-            raise ConfigError("the fast plant step is not available here (see the warning); "
-                              "use --backend numpy")
-        else:
-            print("falling back to the NumPy plant step", file=sys.stderr)
-            return "numpy"
-    return "native"
+#: how the tuning line names each backend
+_BACKEND_TEXT = {"auto": "native closed loop, NumPy while it compiles",
+                 "native": "native closed loop", "numpy": "NumPy path"}
 
 
 def _objectives(text: str) -> tuple[str, ...]:
@@ -115,7 +94,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     cls = plan.cls
-    plan = dataclasses.replace(plan, backend=_backend(plan))
     cfg = plan.config
     sc = plan.setup
     print(f"tuning {cls.display_name()} on {sc.scenario.name}: {sc.describe()}",
@@ -124,7 +102,7 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
         print(f"robust: each particle on {args.samples} sampled plants (arm3dof.studies."
               f"sweep's distributions), cost = {args.statistic} of their J", file=sys.stderr)
     print(f"swarm {cfg.swarm}, {cfg.iters} iterations, seed {cfg.seed}, w = {cfg.w:g}: "
-          f"{plan.evaluations} simulations on the {plan.backend} plant step -> {out}/",
+          f"{plan.evaluations} simulations ({_BACKEND_TEXT[plan.backend]}) -> {out}/",
           file=sys.stderr)
     bar = Progress(cfg.iters)
     try:
@@ -203,10 +181,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="TOML with lower = [...] and upper = [...] (default: the thesis's on "
                         "its arm, else 0.2-5 × the law's defaults)")
     p.add_argument("--w", type=nonneg_float, help=f"torque weight of J (default {weights})")
-    p.add_argument("--threads", type=positive_int, default=2, help="threads (default 2)")
-    p.add_argument("--backend", choices=("auto", "native", "numpy"), default="auto",
-                   help="plant step: native (Pinocchio's ABA generated as C, built once), "
-                        "numpy, or auto (native if it can be built; default)")
+    p.add_argument("--threads", type=positive_int,
+                   help="threads (default: the cores this process may use)")
+    p.add_argument("--backend", choices=tuple(_BACKEND_TEXT), default="auto",
+                   help="native (the whole closed loop as generated C, compiled once per arm "
+                        "and law), numpy, or auto (native once compiled, NumPy while it "
+                        "compiles; default)")
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")

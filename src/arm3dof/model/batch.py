@@ -101,7 +101,8 @@ class PlantBatch:
             ``eps``; or None (no friction). Pass ``friction=None`` to ``simulate``: the
             plant step applies these.
 
-    Use ``simulate(..., backend="numpy")``: the generated native step is per model.
+    The native closed loop reads ``models`` and the per-run friction and compiles the arm
+    once with the inertias as per-run inputs.
     """
 
     #: plants per forest model: Pinocchio's ``createData`` grows much faster than
@@ -145,10 +146,6 @@ class PlantBatch:
 
     def threads_for(self, batch: int) -> int:
         return 1
-
-    def native_plant(self, compile_if_missing: bool = False) -> None:
-        """No generated step for a stack of plants: the simulator uses NumPy."""
-        return None
 
     def _check(self, batch: int) -> None:
         if batch != self.batch:

@@ -85,19 +85,6 @@ class Dynamics:
         pin.abaInParallel(self.threads_for(q.shape[0]), self.pool, q.T, v.T, tau.T, out.T)
         return out
 
-    def native_plant(self, compile_if_missing: bool = False):
-        """The generated plant step for this model (:mod:`arm3dof.native`), or None.
-
-        Cached; ``compile_if_missing`` builds it now (minutes the first time on a machine).
-        """
-        if getattr(self, "_native", None) is None:
-            from . import native
-
-            if not native.available(self.model, compile_if_missing):
-                return None
-            self._native = native.NativePlant(self.model, self.threads)
-        return self._native
-
     def aba_kernel(self, batch: int):
         """Unchecked forward dynamics for the simulator's hot loop.
 

@@ -2,19 +2,17 @@
 
 :func:`~arm3dof.simulate.simulate` integrates anything that is a :class:`Plant`: one model
 on a batch of states (:class:`~arm3dof.model.dynamics.Dynamics`), or different models
-stacked per run (:class:`~arm3dof.model.mismatch.PlantBatch`, which applies its per-run
-friction inside its kernel).
+stacked per run (:class:`~arm3dof.model.batch.PlantBatch`, which applies its per-run
+friction inside its kernel). The native closed loop (:mod:`arm3dof.native.loop`) reads the
+models themselves (``model`` or ``models``) and compiles them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from .native import NativePlant
 
 __all__ = ["AbaKernel", "Plant"]
 
@@ -35,8 +33,4 @@ class Plant(Protocol):
 
     def threads_for(self, batch: int) -> int:
         """Threads worth using for a batch of ``batch`` runs."""
-        ...
-
-    def native_plant(self, compile_if_missing: bool = False) -> NativePlant | None:
-        """The generated RK4 plant step of this model, or None where there is none."""
         ...

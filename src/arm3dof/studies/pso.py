@@ -43,7 +43,7 @@ from ..model.dynamics import Dynamics
 from ..outputs.atomic import atomic_write_bytes
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
-from ..simulate import simulate
+from ..simulate import simulate, simulate_cost
 
 __all__ = [
     "PSO_OPTIONS",
@@ -70,7 +70,8 @@ class Objective:
             (its any-arm version off the thesis arm; its ``[plant]`` is the plant).
         controller: controller spec (name, ``FILE.py:Class``) or class.
         w: torque weight of J (default: the law's ``cost_weight``).
-        threads: Pinocchio threads.
+        threads: threads (the native loop's; Pinocchio's on the NumPy path); None: the
+            cores this process may use for the native loop, one for Pinocchio.
         backend: plant integration, see :func:`~arm3dof.simulate.simulate`.
         plants: robust tuning: ``K`` plant changes (:class:`~arm3dof.model.mismatch.PlantChange`)
             that replace the scenario's plant; each particle is simulated on all of them (one
@@ -85,15 +86,16 @@ class Objective:
 
     def __init__(
         self, robot: Robot, scenario: Scenario | ResolvedScenario,
-        controller: str | type[Controller], w: float | None = None, threads: int = 1,
+        controller: str | type[Controller], w: float | None = None, threads: int | None = None,
         backend: str = "auto", plants: Sequence[Any] | None = None,
         statistic: str | float = "mean", **controller_options: Any,
     ) -> None:
         self.cls = controller if isinstance(controller, type) else get_controller(controller)
         self.setup = resolve_scenario(robot, scenario)
-        self.dyn = Dynamics(robot, threads=threads)
+        self.dyn = Dynamics(robot, threads=threads or 1)
         plant_model = self.setup.plant_model
-        self.plant = self.dyn if plant_model is None else Dynamics(plant_model, threads=threads)
+        self.plant = (self.dyn if plant_model is None
+                      else Dynamics(plant_model, threads=threads or 1))
         self.scenario = self.setup.scenario
         self.w = float(self.cls.cost_weight if w is None else w)
         if not (math.isfinite(self.w) and self.w >= 0):
@@ -104,6 +106,7 @@ class Objective:
         self.wrap = robot.wrap_mask()
         self.options = options_for(self.cls, robot, controller_options)
         self.backend = backend
+        self.threads = threads
         self.evaluations = 0
         self.robot = robot
         self.plants = list(plants) if plants else []
@@ -126,27 +129,30 @@ class Objective:
             self._batches[particles] = PlantBatch(models * particles, frictions * particles)
         return self._batches[particles]
 
-    def simulate(self, x: np.ndarray):
-        """Simulate the particles ``x`` (P, p) (each on every plant if robust); the result."""
+    def _batch(self, x: np.ndarray) -> tuple[Controller, Any, dict[str, Any]]:
+        """The controller of the particles ``x`` (P, p) (each on every plant if robust), the
+        plant and the simulator's arguments."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
         k = len(self.plants)
         rows = np.repeat(x, k, axis=0) if k else x
         gains = self.cls.gains_from_vector(rows, self.n, self.per_joint)
         ctrl = self.cls(self.dyn, gains, **self.options)
-        self.last_controller, self.last_plant = ctrl, None
         sc = self.scenario
         plant = self._plant_batch(x.shape[0]) if k else self.plant
-        self.last_plant = plant
-        res = simulate(
-            plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
-            duration=sc.duration, h=sc.h, substeps=sc.substeps,
-            friction=None if k else self.setup.friction, disturbance=sc.disturbance,
-            on_divergence="mark", scenario=sc.name,
-            backend="numpy" if k else self.backend,  # type: ignore[arg-type]
-            wrap=self.wrap, actuator=sc.actuator, sensor=sc.sensor,
-        )
+        self.last_controller, self.last_plant = ctrl, plant
         self.evaluations += int(rows.shape[0])
-        return res
+        kwargs = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps,
+                      friction=None if k else self.setup.friction, disturbance=sc.disturbance,
+                      backend=self.backend, wrap=self.wrap, threads=self.threads)
+        return ctrl, plant, kwargs
+
+    def simulate(self, x: np.ndarray):
+        """Simulate the particles ``x`` (P, p) (each on every plant if robust); the result."""
+        ctrl, plant, kwargs = self._batch(x)
+        sc = self.scenario
+        return simulate(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
+                        on_divergence="mark", scenario=sc.name, actuator=sc.actuator,
+                        sensor=sc.sensor, **kwargs)
 
     def reduce(self, values: np.ndarray, particles: int) -> np.ndarray:
         """Per particle, the ``statistic`` of a per-run value over its ``K`` plants (the
@@ -163,7 +169,17 @@ class Objective:
         return out
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
+        """J of every particle: from the native loop's costs when it can take the problem
+        (nothing recorded), else from :meth:`simulate`'s trajectories."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
+        sc = self.scenario
+        if sc.actuator is None and sc.sensor is None:
+            ctrl, plant, kwargs = self._batch(x)
+            j = simulate_cost(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
+                              w=self.w, **kwargs)
+            if j is not None:
+                return self.reduce(j, x.shape[0])
+            self.evaluations -= ctrl.batch  # counted again by simulate
         return self.reduce(cost_j(self.simulate(x), self.w), x.shape[0])
 
 

@@ -76,7 +76,7 @@ class TuningPlan:
     plants: tuple[PlantChange, ...] = ()
     statistic: str | float = "mean"
     options: dict[str, Any] = field(default_factory=dict)
-    threads: int = 1
+    threads: int | None = None
     backend: str = "auto"
 
     @property
@@ -145,7 +145,7 @@ def plan_tuning(
     seed: int = 0,
     bounds: Any = None,
     w: float | None = None,
-    threads: int = 1,
+    threads: int | None = None,
     backend: str = "auto",
     plants: Sequence[PlantChange] = (),
     statistic: str | float = "mean",

@@ -1,0 +1,156 @@
+"""C for one closed loop: the controller's law and the RK4 plant step, traced through CasADi.
+
+Two functions are generated, for one arm (its kinematic structure; masses and inertias are
+inputs) and one controller configuration (class, law, switching, eps, torque limits,
+anti-windup, control period, wrapped joints; the gains are inputs):
+
+* ``a3_ctrl(q, v, st, q_ref, v_ref, a_ref, gains, pc) -> (u, s, st⁺)``: the law's
+  :meth:`~arm3dof.controllers.base.Controller.control` traced on
+  :class:`~arm3dof.native.symbolic_ops.SymbolicOps` (``st`` its internal state, the
+  :attr:`~arm3dof.controllers.base.Controller.state_names` one after the other; ``pc`` the
+  controller model's inertial parameters);
+* ``a3_rk4(q, v, u, dt, pp, fv, fs) -> (q⁺, v⁺)``: one classic RK4 step of the plant (torque
+  held, friction ``(u − fs∘sgn(v)) − fv∘v`` inside every stage, ``sgn`` the sign or
+  ``tanh(v/eps)``), in the order of operations of :func:`arm3dof.simulate.simulate`'s NumPy
+  path; ``pp`` the plant's inertial parameters.
+
+``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and the batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..controllers.base import Controller
+from ..model.symbolic import PARAMS_PER_BODY, Structure
+from .symbolic_ops import SymbolicOps
+
+__all__ = ["LoopCode", "generate"]
+
+
+@dataclass(frozen=True)
+class LoopCode:
+    """Generated C and the sizes the driver needs.
+
+    Attributes:
+        source: the C text (CasADi's generated functions ``a3_ctrl``, ``a3_rk4``).
+        n: joints. states: the law's internal state values per run (``m n``).
+        gains: gain values per run (``len(gain_names) n``). params: inertial parameters
+        per model (``10 n``). has_surface: whether ``s`` is meaningful.
+    """
+
+    source: str
+    n: int
+    states: int
+    gains: int
+    params: int
+    has_surface: bool
+
+
+def _column(x: Any, n: int, what: str) -> Any:
+    if x is None:
+        return ca.DM.zeros(n, 1)
+    x = ca.SX(x) if not isinstance(x, ca.SX) else x
+    if x.shape != (n, 1):
+        raise ValueError(f"the law's {what} has shape {x.shape}, expected ({n}, 1)")
+    return x
+
+
+def _params_expr(sym: Any, const: np.ndarray | None) -> Any:
+    """The parameters the expressions use: the input symbol, or constants baked in (which
+    CasADi folds: the thesis arm's point masses make its ABA a third as long)."""
+    return sym if const is None else ca.SX(ca.DM(np.asarray(const, dtype=float)))
+
+
+def _control_function(ctrl: Controller, structure: Structure,
+                      pc_const: np.ndarray | None) -> ca.Function:
+    n = structure.n
+    sym = ca.SX.sym
+    q, v, qr, vr, ar = (sym(name, n) for name in ("q", "v", "q_ref", "v_ref", "a_ref"))
+    names = ctrl.state_names
+    st = sym("st", len(names) * n)
+    gains = sym("gains", len(ctrl.gain_names) * n)
+    pc = sym("pc", PARAMS_PER_BODY * n)
+    g = {name: gains[i * n:(i + 1) * n] for i, name in enumerate(ctrl.gain_names)}
+    state = {name: st[i * n:(i + 1) * n] for i, name in enumerate(names)}
+    ops = SymbolicOps(structure, _params_expr(pc, pc_const))
+    u, s, new = ctrl.control(ops, g, state, q, v, qr, vr, ar)
+    missing = [k for k in names if k not in new]
+    if missing:
+        raise ValueError(f"{ctrl.name}.control() did not return the state {missing}")
+    st_new = ca.vertcat(*(_column(new[k], n, f"state {k!r}") for k in names)) if names \
+        else ca.SX.zeros(0, 1)
+    return ca.Function("a3_ctrl", [q, v, st, qr, vr, ar, gains, pc],
+                       [_column(u, n, "torque"), _column(s, n, "sliding variable"), st_new])
+
+
+def _rk4_function(structure: Structure, smooth: bool, eps: float,
+                  pp_const: np.ndarray | None) -> ca.Function:
+    n = structure.n
+    sym = ca.SX.sym
+    q, v, u, fv, fs = (sym(name, n) for name in ("q", "v", "u", "fv", "fs"))
+    dt = sym("dt")
+    pp = sym("pp", PARAMS_PER_BODY * n)
+    params = _params_expr(pp, pp_const)
+
+    def acc(qs: Any, vs: Any) -> Any:
+        sg = ca.tanh(vs / eps) if smooth else ca.sign(vs)
+        return structure.aba(qs, vs, (u - sg * fs) - vs * fv, params)
+
+    c = (0.5 * dt, 0.5 * dt, dt)
+    w = (dt / 6, dt / 3, dt / 3, dt / 6)
+    kq, kv = v, acc(q, v)
+    aq, av = kq * w[0], kv * w[0]
+    for ci, wi in zip(c, w[1:], strict=True):
+        sq, sv = q + kq * ci, v + kv * ci
+        kq, kv = sv, acc(sq, sv)
+        aq, av = aq + kq * wi, av + kv * wi
+    return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q + aq, v + av])
+
+
+def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
+             eps: float = 1.0, pc_const: np.ndarray | None = None,
+             pp_const: np.ndarray | None = None) -> LoopCode:
+    """The C of ``ctrl``'s law (configured and :meth:`~Controller.reset` for the run) and
+    of the plant step of ``structure`` with ``smooth`` (tanh, boundary ``eps`` [rad/s]) or
+    sign friction. ``pc_const``/``pp_const``: the controller's/plant's inertial parameters
+    (10 n,) baked in as constants (their inputs are then ignored); None: read per run.
+
+    Raises:
+        ValueError: the law does not trace (it branches on a value, or returns the wrong
+            shapes); the message says which.
+    """
+    try:
+        fc = _control_function(ctrl, structure, pc_const)
+    except (TypeError, RuntimeError, NotImplementedError) as exc:
+        raise ValueError(f"{ctrl.name}'s law does not trace on symbols: "
+                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                         ) from None
+    fr = _rk4_function(structure, smooth, float(eps), pp_const)
+    gen = ca.CodeGenerator("a3_gen.c", {"with_header": False, "with_export": False})
+    gen.add(fc)
+    gen.add(fr)
+    n = structure.n
+    return LoopCode(source=gen.dump(), n=n, states=len(ctrl.state_names) * n,
+                    gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
+                    has_surface=bool(ctrl.has_surface))
+
+
+def gain_rows(ctrl: Controller) -> np.ndarray:
+    """The gains as the loop reads them: (B, len(gain_names) n), gain after gain."""
+    return np.ascontiguousarray(np.concatenate([ctrl.gains[g] for g in ctrl.gain_names],
+                                               axis=1)) if ctrl.gain_names \
+        else np.zeros((ctrl.batch, 0))
+
+
+def state_rows(ctrl: Controller) -> np.ndarray:
+    """The law's initial state as the loop reads it: (B, m n)."""
+    st = ctrl.initial_state()
+    if not ctrl.state_names:
+        return np.zeros((ctrl.batch, 0))
+    return np.ascontiguousarray(np.concatenate(
+        [np.broadcast_to(st[k], (ctrl.batch, ctrl.n)) for k in ctrl.state_names], axis=1))

@@ -1,0 +1,250 @@
+"""The native closed loop: a whole batch over the whole horizon in one call to generated C.
+
+:func:`closed_loop` is what :func:`arm3dof.simulate.simulate` (full record) and
+:func:`arm3dof.simulate.simulate_cost` (only J, for tuning and sweeps) call first; it returns
+None when the native loop cannot take the problem, and they then run the NumPy path, which
+stays the reference. It can take a problem when:
+
+* the law is written as :meth:`~arm3dof.controllers.base.Controller.control` (every built-in
+  law, and a plug-in written that way) and traces on symbols;
+* there is no actuator lag and no sensor model (those run on the NumPy path);
+* every plant model has the controller model's kinematic structure (masses and inertias
+  may differ per run: a plant mismatch, robust tuning's plants, a sweep's samples);
+* a C compiler is there and ``ARM3DOF_NATIVE`` is not ``0``.
+
+With ``backend="auto"`` a loop that is not compiled yet is compiled in the background while
+the NumPy path runs (:class:`~arm3dof.native.build.Builds`); ``"native"`` waits for it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..controllers.base import Controller
+from ..exceptions import ConfigError
+from .build import Builds, compiler, enabled
+
+__all__ = ["BUILDS", "LoopOutput", "closed_loop", "cores"]
+
+#: The process's compiled loops.
+BUILDS = Builds()
+_codes: dict[tuple[Any, ...], Any] = {}
+_structures: dict[str, Any] = {}
+
+
+def cores() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class LoopOutput:
+    """What one native call returns.
+
+    Attributes:
+        q, v, u: positions [rad], speeds [rad/s], torques [N·m], each (B, T, n), NaN from a
+            run's divergence on (None when only the cost was asked for).
+        s: the sliding variable (B, T, n), or None (no surface, or cost only).
+        cost: J (4.25) of each run (B,), inf if it diverged (None for a full record).
+        diverged_k: the sample index at which each run diverged, T if it did not, (B,).
+    """
+
+    q: np.ndarray | None
+    v: np.ndarray | None
+    u: np.ndarray | None
+    s: np.ndarray | None
+    cost: np.ndarray | None
+    diverged_k: np.ndarray
+
+
+def _signature(model: pin.Model) -> str:
+    """The kinematic structure of ``model`` (everything but the inertias), as text."""
+    parts = [repr(np.asarray(model.gravity.linear).tolist())]
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        axis = (np.asarray(jm.extract().axis).tolist()
+                if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned") else [])
+        pl = model.jointPlacements[j]
+        rot, pos = np.asarray(pl.rotation).tolist(), np.asarray(pl.translation).tolist()
+        parts.append(f"{model.parents[j]} {kind} {axis!r} {rot!r} {pos!r}")
+    return "\n".join(parts)
+
+
+def _structure(model: pin.Model) -> Any:
+    from ..model.symbolic import Structure
+
+    sig = _signature(model)
+    if sig not in _structures:
+        _structures[sig] = Structure(model)
+    return _structures[sig]
+
+
+def _config(ctrl: Controller) -> tuple[Any, ...]:
+    lim = None if ctrl.torque_limit is None else tuple(np.asarray(ctrl.torque_limit).tolist())
+    wrap = None if ctrl.wrap is None else tuple(bool(x) for x in ctrl.wrap)
+    return (type(ctrl), ctrl.n, ctrl.law, ctrl.switching, float(ctrl.eps), lim,
+            bool(ctrl.anti_windup), float(ctrl.h), wrap)
+
+
+def _plant_models(plant: Any) -> list[pin.Model] | None:
+    models = getattr(plant, "models", None)
+    if models is not None:
+        return list(models)
+    model = getattr(plant, "model", None)
+    return [model] if isinstance(model, pin.Model) else None
+
+
+def _params(models: list[pin.Model]) -> np.ndarray:
+    from ..model.symbolic import inertial_params
+
+    rows = {id(m): inertial_params(m) for m in models}
+    return np.ascontiguousarray(np.stack([rows[id(m)] for m in models]))
+
+
+def _refuse(backend: str, why: str) -> None:
+    if backend == "native":
+        raise ConfigError(f"the native closed loop cannot run this: {why}; use backend "
+                          "'numpy' or 'auto'")
+
+
+def _ptr(a: np.ndarray | None, kind: Any = ctypes.c_double) -> Any:
+    return None if a is None else a.ctypes.data_as(ctypes.POINTER(kind))
+
+
+def closed_loop(
+    plant: Any, ctrl: Controller, *, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
+    a_ref: np.ndarray, tau_d: np.ndarray | None, q0: np.ndarray, v0: np.ndarray,
+    substeps: int, friction: Any, max_speed: float, wrap: np.ndarray | None, backend: str,
+    threads: int | None = None, cost_weight: float | None = None,
+    extras: bool = False,
+) -> LoopOutput | None:
+    """Run the batch natively, or return None for the NumPy path (see the module docstring).
+
+    Args:
+        plant: a :class:`~arm3dof.model.dynamics.Dynamics` or a
+            :class:`~arm3dof.model.batch.PlantBatch`.
+        ctrl: the controller, already :meth:`~Controller.reset` for the run.
+        t: the sample times [s], (T,). q_ref, v_ref, a_ref: the reference, each (T, n).
+        tau_d: the held disturbance torques (T, n) [N·m], or None.
+        q0, v0: the initial state, each (B, n).
+        substeps: RK4 steps per control period.
+        friction: the plant's :class:`~arm3dof.perturbations.Friction` or None (a
+            ``PlantBatch`` carries its own).
+        max_speed: the divergence bound [rad/s]. wrap: (n,) bool, wrapped joints, or None.
+        backend: ``"auto"`` or ``"native"`` (which raises instead of returning None).
+        threads: threads to use; None: :func:`cores`, never more than the runs.
+        cost_weight: only J with this torque weight ``w``, no record.
+        extras: the caller needs what this loop does not give (an actuator, a sensor).
+
+    Raises:
+        ConfigError: ``backend="native"`` and the loop cannot run here (the message says why).
+    """
+    if backend not in ("auto", "native"):
+        return None
+    if not enabled():
+        _refuse(backend, "ARM3DOF_NATIVE=0")
+        return None
+    if extras:
+        _refuse(backend, "an actuator lag or a sensor model runs on the NumPy path")
+        return None
+    if not ctrl.native_law():
+        _refuse(backend, f"{ctrl.name} implements compute(), not control()")
+        return None
+    if compiler() is None:
+        _refuse(backend, "no C compiler found (set CC)")
+        return None
+    models = _plant_models(plant)
+    if models is None:
+        _refuse(backend, f"a plant of type {type(plant).__name__}")
+        return None
+    try:
+        structure = _structure(ctrl.model.model)
+        sig = _signature(ctrl.model.model)
+    except (ValueError, ImportError) as exc:
+        _refuse(backend, str(exc))
+        return None
+    if any(_signature(m) != sig for m in dict.fromkeys(models)):
+        _refuse(backend, "a plant model's kinematics differ from the controller model's")
+        return None
+    batch, n, steps = ctrl.batch, ctrl.n, t.size
+    fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
+    pc = _params([ctrl.model.model])
+    pp = _params(models)
+    if pp.shape[0] not in (1, batch):
+        raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
+    one_plant = len({id(m) for m in models}) == 1
+    key = (sig, _config(ctrl), smooth, eps, pc.tobytes(), pp[0].tobytes() if one_plant else None)
+    code = _codes.get(key)
+    if code is None:
+        from .codegen import generate
+
+        try:
+            code = generate(ctrl, structure, smooth, eps, pc_const=pc[0],
+                            pp_const=pp[0] if one_plant else None)
+        except ValueError as exc:
+            _refuse(backend, str(exc))
+            return None
+        _codes[key] = code
+    what = f"{ctrl.name} on this {n}-joint arm"
+    try:
+        lib = BUILDS.get(code.source, n, what, wait=backend == "native")
+    except RuntimeError as exc:
+        _refuse(backend, str(exc))
+        return None
+    if lib is None:
+        return None
+    from .codegen import gain_rows, state_rows
+
+    gains, st0 = gain_rows(ctrl), state_rows(ctrl)
+    wrap_i = np.zeros(n, dtype=np.intc) if wrap is None else np.asarray(wrap, dtype=np.intc)
+    contiguous = [np.ascontiguousarray(a, dtype=float) for a in (t, q_ref, v_ref, a_ref, q0, v0)]
+    t_c, qr_c, vr_c, ar_c, q0_c, v0_c = contiguous
+    taud_c = None if tau_d is None else np.ascontiguousarray(tau_d, dtype=float)
+    record = cost_weight is None
+    shape = (batch, steps, n)
+    q_out = np.empty(shape) if record else None
+    v_out = np.empty(shape) if record else None
+    u_out = np.empty(shape) if record else None
+    s_out = np.empty(shape) if record and code.has_surface else None
+    cost = None if record else np.empty(batch)
+    div_k = np.empty(batch, dtype=np.intc)
+    nthreads = max(1, min(batch, cores() if threads is None else int(threads)))
+    failed = lib.a3_loop(
+        ctypes.c_int(batch), ctypes.c_int(n), ctypes.c_int(steps), ctypes.c_int(substeps),
+        ctypes.c_int(code.states), ctypes.c_int(code.gains), ctypes.c_double(ctrl.h),
+        ctypes.c_double(max_speed), ctypes.c_double(0.0 if cost_weight is None else cost_weight),
+        _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), _ptr(q0_c), _ptr(v0_c),
+        _ptr(st0), _ptr(gains), _ptr(pc), ctypes.c_int(0), _ptr(pp),
+        ctypes.c_int(0 if one_plant else code.params), _ptr(fv), _ptr(fs),
+        ctypes.c_int(f_stride), _ptr(wrap_i, ctypes.c_int), _ptr(q_out), _ptr(v_out),
+        _ptr(u_out), _ptr(s_out), _ptr(cost), _ptr(div_k, ctypes.c_int),
+        ctypes.c_int(nthreads))
+    if failed:
+        raise MemoryError("the native closed loop could not allocate its work arrays")
+    return LoopOutput(q=q_out, v=v_out, u=u_out, s=s_out, cost=cost,
+                      diverged_k=div_k.astype(int))
+
+
+def _friction(plant: Any, friction: Any, n: int) -> tuple[np.ndarray, np.ndarray, bool, float,
+                                                          int]:
+    """``(fv, fs, smooth, eps, stride)``: per-run rows from a plant batch, else one row."""
+    fv_rows = getattr(plant, "_fv", None)
+    if fv_rows is not None:
+        return (np.ascontiguousarray(fv_rows), np.ascontiguousarray(plant._fs),
+                bool(plant._smooth), float(plant._eps), n)
+    if friction is None or not friction.active:
+        z = np.zeros(n)
+        return z, z.copy(), False, 1.0, 0
+    fv = np.ascontiguousarray(np.broadcast_to(np.asarray(friction.viscous, float), (n,)))
+    fs = np.ascontiguousarray(np.broadcast_to(np.asarray(friction.coulomb, float), (n,)))
+    return fv, fs, friction.law == "smooth", float(friction.eps), 0
