@@ -1,12 +1,11 @@
-"""Compiling the generated closed loop: the system C compiler, a cache, background builds.
+"""Compiling the generated closed loop: the system C compiler and a cache.
 
 A library is the generated C (:mod:`arm3dof.native.codegen`) with ``loop.c`` around it,
 compiled once and cached under ``$ARM3DOF_CACHE`` (default ``~/.cache/arm3dof``) by the
-digest of its source, so the same arm and controller configuration never compile twice. The
-thesis arm's loop compiles in a few seconds; meanwhile (``background=True``) the caller
-carries on with the NumPy path and a line on stderr says what is being built and, when it is
-done, how long it took. Compilation runs at a lower priority (nice 10) so that it takes
-only what the simulation leaves.
+digest of its source, so the same arm and controller configuration never compile twice.
+Measured on the 2-core development machine: 0.3–1.2 s for the thesis arm's laws, 1.3–3.3 s
+for a 6- or 7-joint arm. A line on stderr says what is compiled and, when it is done, how
+long it took; nothing is printed when the library is cached. The compiler runs at nice 10.
 """
 
 from __future__ import annotations
@@ -92,7 +91,7 @@ class Builds:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._libs: dict[str, ctypes.CDLL] = {}
-        self._running: dict[str, threading.Thread] = {}
+        self._building: dict[str, threading.Lock] = {}
         self._failed: dict[str, str] = {}
 
     @staticmethod
@@ -102,37 +101,31 @@ class Builds:
     def path(self, key: str) -> Path:
         return cache_dir() / f"loop-{key}.so"
 
-    def get(self, source: str, n: int, what: str, wait: bool) -> ctypes.CDLL | None:
-        """The library of ``source``: loaded from the cache, or compiled now (``wait``), or
-        None while it compiles in the background (started here if it is not yet).
+    def get(self, source: str, n: int, what: str) -> ctypes.CDLL:
+        """The library of ``source``: loaded from the cache, or compiled now (announced on
+        stderr with the time it took; one build at a time per source, across threads).
 
         Raises:
-            RuntimeError: ``wait`` and the compilation failed (the message says why).
+            RuntimeError: the compilation failed (the message says why; remembered).
         """
         key = self.key(source)
         with self._lock:
             if key in self._libs:
                 return self._libs[key]
             if key in self._failed:
-                if wait:
-                    raise RuntimeError(self._failed[key])
-                return None
-            path = self.path(key)
-            if path.exists():
-                return self._load(key, path)
-            thread = self._running.get(key)
-            if thread is None:
-                thread = threading.Thread(target=self._build, args=(key, source, n, what),
-                                          name=f"arm3dof-build-{key[:8]}", daemon=True)
-                self._running[key] = thread
-                thread.start()
-        if not wait:
-            return None
-        thread.join()
-        with self._lock:
-            if key in self._failed:
                 raise RuntimeError(self._failed[key])
-            return self._load(key, self.path(key))
+            lock = self._building.setdefault(key, threading.Lock())
+        with lock:
+            with self._lock:
+                if key in self._libs:
+                    return self._libs[key]
+            path = self.path(key)
+            if not path.exists():
+                self._build(key, source, n, what)
+            with self._lock:
+                if key in self._failed:
+                    raise RuntimeError(self._failed[key])
+                return self._load(key, path)
 
     def _load(self, key: str, path: Path) -> ctypes.CDLL:
         lib = ctypes.CDLL(str(path))
@@ -142,8 +135,8 @@ class Builds:
 
     def _build(self, key: str, source: str, n: int, what: str) -> None:
         start = time.monotonic()
-        print(f"arm3dof: compiling the native closed loop for {what} (once; NumPy meanwhile)",
-              file=sys.stderr, flush=True)
+        print(f"arm3dof: compiling the native closed loop for {what} (once)", file=sys.stderr,
+              flush=True)
         try:
             _compile(source, n, self.path(key))
         except (RuntimeError, OSError) as exc:
@@ -153,16 +146,3 @@ class Builds:
         else:
             print(f"arm3dof: native closed loop for {what} compiled in "
                   f"{time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
-        finally:
-            with self._lock:
-                self._running.pop(key, None)
-
-    def wait_all(self) -> None:
-        """Wait for the builds under way (tests, and before a process exits)."""
-        while True:
-            with self._lock:
-                threads = list(self._running.values())
-            if not threads:
-                return
-            for t in threads:
-                t.join()

@@ -1,10 +1,10 @@
 """C for one closed loop: the controller's law and the RK4 plant step, traced through CasADi.
 
 Two functions are generated, for one arm (its kinematic structure; masses and inertias are
-inputs) and one controller configuration (class, law, switching, eps, torque limits,
-anti-windup, control period, wrapped joints; the gains are inputs):
+inputs) and one controller configuration (class, law, switching, torque limits, anti-windup, wrapped
+joints; the gains, the control period and eps are inputs):
 
-* ``a3_ctrl(q, v, st, q_ref, v_ref, a_ref, gains, pc) -> (u, s, st⁺)``: the law's
+* ``a3_ctrl(q, v, st, q_ref, v_ref, a_ref, gains, pc, [h, eps]) -> (u, s, st⁺)``: the law's
   :meth:`~arm3dof.controllers.base.Controller.control` traced on
   :class:`~arm3dof.native.symbolic_ops.SymbolicOps` (``st`` its internal state, the
   :attr:`~arm3dof.controllers.base.Controller.state_names` one after the other; ``pc`` the
@@ -61,9 +61,13 @@ def _column(x: Any, n: int, what: str) -> Any:
 
 
 def _params_expr(sym: Any, const: np.ndarray | None) -> Any:
-    """The parameters the expressions use: the input symbol, or constants baked in (which
-    CasADi folds: the thesis arm's point masses make its ABA a third as long)."""
-    return sym if const is None else ca.SX(ca.DM(np.asarray(const, dtype=float)))
+    """The parameters the expressions use: the input symbol where ``const`` is NaN (or
+    None), elsewhere the constant baked in, which CasADi folds (the thesis arm's point
+    masses make its ABA a third as long)."""
+    if const is None:
+        return sym
+    const = np.asarray(const, dtype=float)
+    return ca.vertcat(*(sym[i] if np.isnan(c) else ca.SX(float(c)) for i, c in enumerate(const)))
 
 
 def _control_function(ctrl: Controller, structure: Structure,
@@ -75,16 +79,22 @@ def _control_function(ctrl: Controller, structure: Structure,
     st = sym("st", len(names) * n)
     gains = sym("gains", len(ctrl.gain_names) * n)
     pc = sym("pc", PARAMS_PER_BODY * n)
+    cfg = sym("cfg", 2)  # the control period h [s] and the boundary layer eps [rad/s]
     g = {name: gains[i * n:(i + 1) * n] for i, name in enumerate(ctrl.gain_names)}
     state = {name: st[i * n:(i + 1) * n] for i, name in enumerate(names)}
     ops = SymbolicOps(structure, _params_expr(pc, pc_const))
-    u, s, new = ctrl.control(ops, g, state, q, v, qr, vr, ar)
+    saved = ctrl.h, ctrl.eps
+    ctrl.h, ctrl.eps = cfg[0], cfg[1]  # type: ignore[assignment]  # inputs: no rebuild per h
+    try:
+        u, s, new = ctrl.control(ops, g, state, q, v, qr, vr, ar)
+    finally:
+        ctrl.h, ctrl.eps = saved
     missing = [k for k in names if k not in new]
     if missing:
         raise ValueError(f"{ctrl.name}.control() did not return the state {missing}")
     st_new = ca.vertcat(*(_column(new[k], n, f"state {k!r}") for k in names)) if names \
         else ca.SX.zeros(0, 1)
-    return ca.Function("a3_ctrl", [q, v, st, qr, vr, ar, gains, pc],
+    return ca.Function("a3_ctrl", [q, v, st, qr, vr, ar, gains, pc, cfg],
                        [_column(u, n, "torque"), _column(s, n, "sliding variable"), st_new])
 
 
@@ -118,7 +128,7 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
     """The C of ``ctrl``'s law (configured and :meth:`~Controller.reset` for the run) and
     of the plant step of ``structure`` with ``smooth`` (tanh, boundary ``eps`` [rad/s]) or
     sign friction. ``pc_const``/``pp_const``: the controller's/plant's inertial parameters
-    (10 n,) baked in as constants (their inputs are then ignored); None: read per run.
+    (10 n,) baked in as constants, NaN for those read per run (None: all read per run).
 
     Raises:
         ValueError: the law does not trace (it branches on a value, or returns the wrong

@@ -19,8 +19,9 @@
 
 typedef struct {
   int B, n, T, substeps, m, G, P;
-  double h, max_speed, w;
+  double h, eps, max_speed, w;
   const double *t, *q_ref, *v_ref, *a_ref, *tau_d;
+  int taud_rows; /* tau_d is (T, B, n) rather than (T, n) */
   const double *q0, *v0, *st0, *gains, *pc, *pp, *fv, *fs;
   int pc_stride, pp_stride, f_stride;
   const int* wrap;
@@ -57,11 +58,12 @@ static void run_one(Job* J, int b, casadi_real* w, casadi_int* iw, double* buf) 
   const double* fv = J->fv + (size_t)b * J->f_stride;
   const double* fs = J->fs + (size_t)b * J->f_stride;
   const double dt = J->h / J->substeps;
+  const double cfg[2] = {J->h, J->eps};
   int k_div = T;
   for (int i = 0; i < T; ++i) {
     const double* qr = J->q_ref + (size_t)i * n;
-    const casadi_real* a_ctrl[8] = {q, v, st, qr, J->v_ref + (size_t)i * n,
-                                    J->a_ref + (size_t)i * n, gains, pc};
+    const casadi_real* a_ctrl[9] = {q, v, st, qr, J->v_ref + (size_t)i * n,
+                                    J->a_ref + (size_t)i * n, gains, pc, cfg};
     casadi_real* r_ctrl[3] = {u, s, st2};
     a3_ctrl(a_ctrl, r_ctrl, iw, w, 0);
     if (J->cost) {
@@ -82,7 +84,10 @@ static void run_one(Job* J, int b, casadi_real* w, casadi_int* iw, double* buf) 
     }
     if (i == T - 1) break;
     if (J->m) memcpy(st, st2, sizeof(double) * J->m);
-    for (int j = 0; j < n; ++j) uh[j] = J->tau_d ? u[j] - J->tau_d[(size_t)i * n + j] : u[j];
+    const double* td = J->tau_d == NULL ? NULL
+                       : J->tau_d + ((size_t)i * (J->taud_rows ? J->B : 1) +
+                                     (J->taud_rows ? b : 0)) * n;
+    for (int j = 0; j < n; ++j) uh[j] = td ? u[j] - td[j] : u[j];
     for (int k = 0; k < J->substeps; ++k) {
       const casadi_real* a_rk[7] = {q, v, uh, &dt, pp, fv, fs};
       casadi_real* r_rk[2] = {qn, vn};
@@ -153,15 +158,16 @@ static void* worker(void* arg) {
 }
 
 /* Returns 0, or 1 when work arrays or threads could not be had. */
-int a3_loop(int B, int n, int T, int substeps, int m, int G, double h, double max_speed,
-            double w, const double* t, const double* q_ref, const double* v_ref,
-            const double* a_ref, const double* tau_d, const double* q0, const double* v0,
+int a3_loop(int B, int n, int T, int substeps, int m, int G, double h, double eps,
+            double max_speed, double w, const double* t, const double* q_ref,
+            const double* v_ref, const double* a_ref, const double* tau_d, int taud_rows,
+            const double* q0, const double* v0,
             const double* st0, const double* gains, const double* pc, int pc_stride,
             const double* pp, int pp_stride, const double* fv, const double* fs,
             int f_stride, const int* wrap, double* q_out, double* v_out, double* u_out,
             double* s_out, double* cost, int* diverged_k, int threads) {
-  Job J = {B, n, T, substeps, m, G, 0, h, max_speed, w, t, q_ref, v_ref, a_ref, tau_d,
-           q0, v0, st0, gains, pc, pp, fv, fs, pc_stride, pp_stride, f_stride, wrap,
+  Job J = {B, n, T, substeps, m, G, 0, h, eps, max_speed, w, t, q_ref, v_ref, a_ref, tau_d,
+           taud_rows, q0, v0, st0, gains, pc, pp, fv, fs, pc_stride, pp_stride, f_stride, wrap,
            q_out, v_out, u_out, s_out, cost, diverged_k, 0, 0};
   if (threads > B) threads = B;
   if (threads < 1) threads = 1;

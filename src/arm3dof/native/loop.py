@@ -12,8 +12,9 @@ stays the reference. It can take a problem when:
   may differ per run: a plant mismatch, robust tuning's plants, a sweep's samples);
 * a C compiler is there and ``ARM3DOF_NATIVE`` is not ``0``.
 
-With ``backend="auto"`` a loop that is not compiled yet is compiled in the background while
-the NumPy path runs (:class:`~arm3dof.native.build.Builds`); ``"native"`` waits for it.
+A loop that is not compiled yet is compiled on first use (one to three seconds, announced
+on stderr; :class:`~arm3dof.native.build.Builds`), for ``"auto"`` as for ``"native"``: the
+path a problem takes never depends on timing, so the same inputs give the same bytes.
 """
 
 from __future__ import annotations
@@ -92,8 +93,7 @@ def _structure(model: pin.Model) -> Any:
 def _config(ctrl: Controller) -> tuple[Any, ...]:
     lim = None if ctrl.torque_limit is None else tuple(np.asarray(ctrl.torque_limit).tolist())
     wrap = None if ctrl.wrap is None else tuple(bool(x) for x in ctrl.wrap)
-    return (type(ctrl), ctrl.n, ctrl.law, ctrl.switching, float(ctrl.eps), lim,
-            bool(ctrl.anti_windup), float(ctrl.h), wrap)
+    return (type(ctrl), ctrl.n, ctrl.law, ctrl.switching, lim, bool(ctrl.anti_windup), wrap)
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -142,6 +142,7 @@ def closed_loop(
             ``PlantBatch`` carries its own).
         max_speed: the divergence bound [rad/s]. wrap: (n,) bool, wrapped joints, or None.
         backend: ``"auto"`` or ``"native"`` (which raises instead of returning None).
+            Anything else (``"numpy"``) returns None.
         threads: threads to use; None: :func:`cores`, never more than the runs.
         cost_weight: only J with this torque weight ``w``, no record.
         extras: the caller needs what this loop does not give (an actuator, a sensor).
@@ -183,25 +184,25 @@ def closed_loop(
     if pp.shape[0] not in (1, batch):
         raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
     one_plant = len({id(m) for m in models}) == 1
-    key = (sig, _config(ctrl), smooth, eps, pc.tobytes(), pp[0].tobytes() if one_plant else None)
+    # parameters equal in every plant of the batch (a link's zero inertia, an unchanged
+    # lever) are baked in; only those that differ are read per run
+    fixed = pp[0] if one_plant else np.where(np.all(pp == pp[0], axis=0), pp[0], np.nan)
+    key = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
     code = _codes.get(key)
     if code is None:
         from .codegen import generate
 
         try:
-            code = generate(ctrl, structure, smooth, eps, pc_const=pc[0],
-                            pp_const=pp[0] if one_plant else None)
+            code = generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed)
         except ValueError as exc:
             _refuse(backend, str(exc))
             return None
         _codes[key] = code
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
-        lib = BUILDS.get(code.source, n, what, wait=backend == "native")
+        lib = BUILDS.get(code.source, n, what)
     except RuntimeError as exc:
         _refuse(backend, str(exc))
-        return None
-    if lib is None:
         return None
     from .codegen import gain_rows, state_rows
 
@@ -210,6 +211,10 @@ def closed_loop(
     contiguous = [np.ascontiguousarray(a, dtype=float) for a in (t, q_ref, v_ref, a_ref, q0, v0)]
     t_c, qr_c, vr_c, ar_c, q0_c, v0_c = contiguous
     taud_c = None if tau_d is None else np.ascontiguousarray(tau_d, dtype=float)
+    if taud_c is not None and taud_c.shape not in ((steps, n), (steps, batch, n)):
+        raise ConfigError(f"disturbance torques of shape {taud_c.shape}; expected "
+                          f"({steps}, {n}) or ({steps}, {batch}, {n})")
+    taud_rows = int(taud_c is not None and taud_c.ndim == 3)
     record = cost_weight is None
     shape = (batch, steps, n)
     q_out = np.empty(shape) if record else None
@@ -222,8 +227,10 @@ def closed_loop(
     failed = lib.a3_loop(
         ctypes.c_int(batch), ctypes.c_int(n), ctypes.c_int(steps), ctypes.c_int(substeps),
         ctypes.c_int(code.states), ctypes.c_int(code.gains), ctypes.c_double(ctrl.h),
+        ctypes.c_double(ctrl.eps),
         ctypes.c_double(max_speed), ctypes.c_double(0.0 if cost_weight is None else cost_weight),
-        _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), _ptr(q0_c), _ptr(v0_c),
+        _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), ctypes.c_int(taud_rows),
+        _ptr(q0_c), _ptr(v0_c),
         _ptr(st0), _ptr(gains), _ptr(pc), ctypes.c_int(0), _ptr(pp),
         ctypes.c_int(0 if one_plant else code.params), _ptr(fv), _ptr(fs),
         ctypes.c_int(f_stride), _ptr(wrap_i, ctypes.c_int), _ptr(q_out), _ptr(v_out),

@@ -19,9 +19,11 @@ __all__ = ["SymbolicOps"]
 
 
 def _like(x: Any, shape: tuple[int, int]) -> Any:
-    """``x`` as an SX of ``shape`` (a number is repeated)."""
+    """``x`` as an SX of ``shape`` (a number or a 1×1 symbol is repeated)."""
     if isinstance(x, int | float | np.floating | np.integer):
         return ca.SX(ca.DM.ones(*shape) * float(x))
+    if isinstance(x, ca.SX | ca.DM) and x.shape == (1, 1) and shape != (1, 1):
+        return ca.SX(ca.DM.ones(*shape)) * x
     return x
 
 

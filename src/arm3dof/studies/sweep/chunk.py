@@ -173,7 +173,7 @@ def run_chunk(task: Mapping[str, Any]) -> list[list[Any]]:
         res = simulate(
             plant, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),  # type: ignore[arg-type]
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=None,
-            disturbance=disturbance, on_divergence="mark", backend="numpy",
+            disturbance=disturbance, on_divergence="mark", backend="auto",
             wrap=robot.wrap_mask(), scenario=sc.name, joint_names=tuple(robot.joint_names),
             actuator=sc.actuator, sensor=sc.sensor,
         )
