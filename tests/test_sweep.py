@@ -161,7 +161,7 @@ def test_sweep_rows_are_the_metrics_of_each_sample_simulated_alone(arm, short, r
             res = simulate(Dynamics(plant_model(arm, s.change)), ctrl, short.reference,
                            np.array(short.q0), duration=short.duration,
                            friction=plant_friction(short.friction, s.change),
-                           disturbance=dist, on_divergence="mark", backend="numpy")
+                           disturbance=dist, on_divergence="mark", backend="auto")  # as the sweep
             m = run_metrics(res, w={"pid": 0.1}.get(name, 0.05))
             row = rows[(index, name)]
             assert row["payload"] == s.change.payload

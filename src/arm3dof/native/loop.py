@@ -184,9 +184,10 @@ def closed_loop(
     if pp.shape[0] not in (1, batch):
         raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
     one_plant = len({id(m) for m in models}) == 1
-    # parameters equal in every plant of the batch (a link's zero inertia, an unchanged
-    # lever) are baked in; only those that differ are read per run
-    fixed = pp[0] if one_plant else np.where(np.all(pp == pp[0], axis=0), pp[0], np.nan)
+    # the plant's zero parameters (point masses' inertias, levers on an axis) are baked in,
+    # the others read per run: folding zeros is exact, so a run gives the same bits alone
+    # as in any batch (folding other constants would reorder rounding)
+    fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
     key = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
     code = _codes.get(key)
     if code is None:
