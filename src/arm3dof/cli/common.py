@@ -222,6 +222,20 @@ def load_robot_from(args: argparse.Namespace):
     return load_robot(name, package_dirs=dirs, lock_joints=lock, joints=joints)
 
 
+#: ``--backend`` choices and how a command's summary line names them
+BACKENDS = {"auto": "native closed loop where it can run, else NumPy",
+            "native": "native closed loop", "numpy": "NumPy path"}
+
+
+def add_backend_option(p: argparse.ArgumentParser) -> None:
+    """``--backend``: the native closed loop or the NumPy reference path."""
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="auto",
+                   help="native: the whole closed loop as generated C (compiled once per arm "
+                        "and law, about a second); numpy: the reference path; auto (default): "
+                        "native where it can run (no actuator lag or sensor model, a law "
+                        "written as control()), else NumPy")
+
+
 def add_time_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--h", type=float, metavar="S",
                    help="control period [s] (scenario default, 0.01)")

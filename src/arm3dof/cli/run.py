@@ -14,6 +14,7 @@ from ..outputs.rundir import claim_out_dir
 from ..scenarios import resolve_scenario
 from ..studies import experiment
 from .common import (
+    add_backend_option,
     add_controller_options,
     add_mismatch_arguments,
     add_robot_arguments,
@@ -25,6 +26,7 @@ from .common import (
     load_scenario_from,
     plant_overrides,
     playback_speed,
+    positive_int,
     seed,
     warn_unused_options,
 )
@@ -50,7 +52,7 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         t0 = time.perf_counter()
         exp = experiment.run_experiment(
             robot, setup, classes, gains=args.gains, threads=args.threads,
-            on_divergence="mark", **controller_options(args))
+            on_divergence="mark", backend=args.backend, **controller_options(args))
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
@@ -148,7 +150,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     add_time_options(p)
     p.add_argument("--seed", type=seed, default=0, help="seed of the disturbance noise")
     add_controller_options(p)
-    p.add_argument("--threads", type=int, default=1, help="Pinocchio threads (default 1)")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="Pinocchio threads of the NumPy path (default 1)")
+    add_backend_option(p)
     p.add_argument("--report", action="store_true",
                    help="also write report.html (tables, plots, configuration; the 3-D scene "
                         "with --viz html)")

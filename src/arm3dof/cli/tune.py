@@ -11,7 +11,9 @@ from ..model.mismatch import PlantChange
 from ..outputs.rundir import claim_out_dir
 from ..studies import tuning
 from .common import (
+    BACKENDS,
     Progress,
+    add_backend_option,
     add_controller_options,
     add_mismatch_arguments,
     add_robot_arguments,
@@ -42,11 +44,6 @@ def _statistic(text: str) -> str | float:
     if not 0.0 <= q <= 1.0:
         raise argparse.ArgumentTypeError(f"expected 'mean' or a quantile in [0, 1], got {q}")
     return q
-
-
-#: how the tuning line names each backend
-_BACKEND_TEXT = {"auto": "native closed loop, NumPy while it compiles",
-                 "native": "native closed loop", "numpy": "NumPy path"}
 
 
 def _objectives(text: str) -> tuple[str, ...]:
@@ -102,7 +99,7 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
         print(f"robust: each particle on {args.samples} sampled plants (arm3dof.studies."
               f"sweep's distributions), cost = {args.statistic} of their J", file=sys.stderr)
     print(f"swarm {cfg.swarm}, {cfg.iters} iterations, seed {cfg.seed}, w = {cfg.w:g}: "
-          f"{plan.evaluations} simulations ({_BACKEND_TEXT[plan.backend]}) -> {out}/",
+          f"{plan.evaluations} simulations ({BACKENDS[plan.backend]}) -> {out}/",
           file=sys.stderr)
     bar = Progress(cfg.iters)
     try:
@@ -183,10 +180,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--w", type=nonneg_float, help=f"torque weight of J (default {weights})")
     p.add_argument("--threads", type=positive_int,
                    help="threads (default: the cores this process may use)")
-    p.add_argument("--backend", choices=tuple(_BACKEND_TEXT), default="auto",
-                   help="native (the whole closed loop as generated C, compiled once per arm "
-                        "and law), numpy, or auto (native once compiled, NumPy while it "
-                        "compiles; default)")
+    add_backend_option(p)
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")

@@ -20,9 +20,10 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["FLAGS", "Builds", "cache_dir", "compiler", "enabled"]
+__all__ = ["FLAGS", "Builds", "cache_dir", "casadi_version", "compiler", "enabled"]
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +41,15 @@ def enabled() -> bool:
 def cache_dir() -> Path:
     """Where compiled loops are kept (``$ARM3DOF_CACHE`` or ``~/.cache/arm3dof``)."""
     return Path(os.environ.get("ARM3DOF_CACHE", Path.home() / ".cache" / "arm3dof"))
+
+
+def casadi_version() -> str:
+    """The installed CasADi's version ("" without CasADi), part of every cache key."""
+    try:
+        import casadi
+    except ImportError:
+        return ""
+    return str(getattr(casadi, "__version__", ""))
 
 
 def compiler() -> str | None:
@@ -95,20 +105,22 @@ class Builds:
         self._failed: dict[str, str] = {}
 
     @staticmethod
-    def key(source: str) -> str:
-        return _digest(source, (_HERE / "loop.c").read_bytes(), *FLAGS)
+    def key(*parts: str | bytes) -> str:
+        """The cache key of a loop: what it is generated from (``parts``), ``loop.c`` and the
+        flags."""
+        return _digest(*parts, (_HERE / "loop.c").read_bytes(), *FLAGS)
 
     def path(self, key: str) -> Path:
         return cache_dir() / f"loop-{key}.so"
 
-    def get(self, source: str, n: int, what: str) -> ctypes.CDLL:
-        """The library of ``source``: loaded from the cache, or compiled now (announced on
-        stderr with the time it took; one build at a time per source, across threads).
+    def get(self, key: str, source: Callable[[], str], n: int, what: str) -> ctypes.CDLL:
+        """The library ``key``: loaded, or from the cache, or generated (``source()``) and
+        compiled now (announced on stderr with the time it took; one build at a time per
+        key, across threads).
 
         Raises:
-            RuntimeError: the compilation failed (the message says why; remembered).
+            RuntimeError: generating or compiling failed (the message says why; remembered).
         """
-        key = self.key(source)
         with self._lock:
             if key in self._libs:
                 return self._libs[key]
@@ -133,12 +145,18 @@ class Builds:
         self._libs[key] = lib
         return lib
 
-    def _build(self, key: str, source: str, n: int, what: str) -> None:
+    def _build(self, key: str, source: Callable[[], str], n: int, what: str) -> None:
         start = time.monotonic()
+        try:
+            text = source()
+        except ValueError as exc:  # the law does not trace: nothing to compile
+            with self._lock:
+                self._failed[key] = str(exc)
+            return
         print(f"arm3dof: compiling the native closed loop for {what} (once)", file=sys.stderr,
               flush=True)
         try:
-            _compile(source, n, self.path(key))
+            _compile(text, n, self.path(key))
         except (RuntimeError, OSError) as exc:
             with self._lock:
                 self._failed[key] = str(exc)

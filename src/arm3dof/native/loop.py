@@ -20,8 +20,11 @@ path a problem takes never depends on timing, so the same inputs give the same b
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import inspect
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,14 +32,14 @@ import pinocchio as pin
 
 from ..controllers.base import Controller
 from ..exceptions import ConfigError
-from .build import Builds, compiler, enabled
+from .build import Builds, casadi_version, compiler, enabled
 
 __all__ = ["BUILDS", "LoopOutput", "closed_loop", "cores"]
 
 #: The process's compiled loops.
 BUILDS = Builds()
-_codes: dict[tuple[Any, ...], Any] = {}
 _structures: dict[str, Any] = {}
+_PACKAGE = Path(__file__).resolve().parent.parent
 
 
 def cores() -> int:
@@ -90,10 +93,45 @@ def _structure(model: pin.Model) -> Any:
     return _structures[sig]
 
 
-def _config(ctrl: Controller) -> tuple[Any, ...]:
+def _config(ctrl: Controller) -> str:
+    """What the generated law depends on besides the gains, h and eps (inputs)."""
     lim = None if ctrl.torque_limit is None else tuple(np.asarray(ctrl.torque_limit).tolist())
     wrap = None if ctrl.wrap is None else tuple(bool(x) for x in ctrl.wrap)
-    return (type(ctrl), ctrl.n, ctrl.law, ctrl.switching, lim, bool(ctrl.anti_windup), wrap)
+    cls = type(ctrl)
+    return repr((cls.__module__, cls.__qualname__, ctrl.n, ctrl.law, ctrl.switching, lim,
+                 bool(ctrl.anti_windup), wrap))
+
+
+#: the modules whose code the generated loop depends on (beside the law's own)
+_GENERATORS = ("native/codegen.py", "native/symbolic_ops.py", "model/symbolic.py",
+               "controllers/base.py", "controllers/ops.py")
+_file_digests: dict[str, bytes] = {}
+
+
+def _file_digest(path: str) -> bytes:
+    if path not in _file_digests:
+        _file_digests[path] = hashlib.sha256(Path(path).read_bytes()).digest()
+    return _file_digests[path]
+
+
+def _key(cls: type, config: tuple[Any, ...], source: Any) -> str:
+    """The cache key of a loop, computed without generating it: the configuration and the
+    code of the generator and of the law's classes (their files); a class with no file (a
+    notebook's) is keyed by its generated source."""
+    files = [str(_PACKAGE / f) for f in _GENERATORS]
+    for klass in cls.__mro__:
+        if klass is object or klass.__module__ == "abc":
+            continue
+        try:
+            f = inspect.getsourcefile(klass)
+        except TypeError:
+            f = None
+        if f is None or not Path(f).is_file():
+            return BUILDS.key(source(), *map(repr, config))
+        files.append(f)
+    parts = [_file_digest(f) for f in dict.fromkeys(files)]
+    return BUILDS.key(*parts, casadi_version(), *(p if isinstance(p, bytes) else repr(p)
+                                                   for p in config))
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -188,23 +226,21 @@ def closed_loop(
     # the others read per run: folding zeros is exact, so a run gives the same bits alone
     # as in any batch (folding other constants would reorder rounding)
     fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
-    key = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
-    code = _codes.get(key)
-    if code is None:
+    config = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
+
+    def source() -> str:
         from .codegen import generate
 
-        try:
-            code = generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed)
-        except ValueError as exc:
-            _refuse(backend, str(exc))
-            return None
-        _codes[key] = code
+        return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed).source
+
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
-        lib = BUILDS.get(code.source, n, what)
-    except RuntimeError as exc:
+        lib = BUILDS.get(_key(type(ctrl), config, source), source, n, what)
+    except (RuntimeError, ValueError) as exc:  # it does not trace, or did not compile
         _refuse(backend, str(exc))
         return None
+    states, n_gains = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
+    has_surface = bool(ctrl.has_surface)
     from .codegen import gain_rows, state_rows
 
     gains, st0 = gain_rows(ctrl), state_rows(ctrl)
@@ -221,19 +257,19 @@ def closed_loop(
     q_out = np.empty(shape) if record else None
     v_out = np.empty(shape) if record else None
     u_out = np.empty(shape) if record else None
-    s_out = np.empty(shape) if record and code.has_surface else None
+    s_out = np.empty(shape) if record and has_surface else None
     cost = None if record else np.empty(batch)
     div_k = np.empty(batch, dtype=np.intc)
     nthreads = max(1, min(batch, cores() if threads is None else int(threads)))
     failed = lib.a3_loop(
         ctypes.c_int(batch), ctypes.c_int(n), ctypes.c_int(steps), ctypes.c_int(substeps),
-        ctypes.c_int(code.states), ctypes.c_int(code.gains), ctypes.c_double(ctrl.h),
+        ctypes.c_int(states), ctypes.c_int(n_gains), ctypes.c_double(ctrl.h),
         ctypes.c_double(ctrl.eps),
         ctypes.c_double(max_speed), ctypes.c_double(0.0 if cost_weight is None else cost_weight),
         _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), ctypes.c_int(taud_rows),
         _ptr(q0_c), _ptr(v0_c),
         _ptr(st0), _ptr(gains), _ptr(pc), ctypes.c_int(0), _ptr(pp),
-        ctypes.c_int(0 if one_plant else code.params), _ptr(fv), _ptr(fs),
+        ctypes.c_int(0 if one_plant else pp.shape[1]), _ptr(fv), _ptr(fs),
         ctypes.c_int(f_stride), _ptr(wrap_i, ctypes.c_int), _ptr(q_out), _ptr(v_out),
         _ptr(u_out), _ptr(s_out), _ptr(cost), _ptr(div_k, ctypes.c_int),
         ctypes.c_int(nthreads))

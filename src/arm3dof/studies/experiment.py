@@ -92,7 +92,7 @@ def run_experiment(
     torque_limit: float | Sequence[float] | str | None = None,
     anti_windup: bool = True,
     threads: int = 1,
-    backend: str = "numpy",
+    backend: str = "auto",
     plant: PlantChange | Mapping[str, Any] | None = None,
     on_divergence: str = "raise",
 ) -> Experiment:

@@ -101,6 +101,10 @@ class StudyObjective(Objective):
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.atleast_2d(np.asarray(x, dtype=float))
         particles = x.shape[0]
+        if self.objectives == ("J",) and not self.certified:  # J alone: nothing recorded
+            cost = super().__call__(x)
+            self.archive.append(np.column_stack([x, cost]))
+            return cost
         res = self.simulate(x)
         cost = self.reduce(cost_j(res, self.w), particles)
         values = {"J": cost}
