@@ -294,10 +294,11 @@ def simulate(
     if out is not None:
         assert out.q is not None and out.v is not None and out.u is not None
         div = out.diverged_k < t.size
-        if div.any() and mode == "raise":
-            b0 = int(np.flatnonzero(div)[0])
-            _raise_diverged(scenario, b0, float(t[out.diverged_k[b0]]), max_speed, h,
-                            substeps, np.flatnonzero(div).tolist())
+        if div.any() and mode == "raise":  # as the NumPy path: the first divergence in time
+            first = int(out.diverged_k[div].min())
+            runs = np.flatnonzero(out.diverged_k == first)
+            _raise_diverged(scenario, int(runs[0]), float(t[first]), max_speed, h, substeps,
+                            runs.tolist())
         return _result(t, out.q, out.v, out.u, out.s if controller.has_surface else None,
                        None, div, out.diverged_k, q_ref, v_ref, a_ref, wrap, joint_names,
                        controller, scenario, h)

@@ -29,7 +29,7 @@ from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["LoopCode", "generate"]
+__all__ = ["LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
 
 
 @dataclass(frozen=True)
@@ -124,22 +124,27 @@ def _rk4_function(structure: Structure, smooth: bool, eps: float,
 
 def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
              eps: float = 1.0, pc_const: np.ndarray | None = None,
-             pp_const: np.ndarray | None = None) -> LoopCode:
+             pp_const: np.ndarray | None = None, probe: Probe | None = None) -> LoopCode:
     """The C of ``ctrl``'s law (configured and :meth:`~Controller.reset` for the run) and
     of the plant step of ``structure`` with ``smooth`` (tanh, boundary ``eps`` [rad/s]) or
     sign friction. ``pc_const``/``pp_const``: the controller's/plant's inertial parameters
     (10 n,) baked in as constants, NaN for those read per run (None: all read per run).
 
+    ``probe``: one sample of the run; the traced law is evaluated there and compared with the
+    NumPy path, which catches a law that leaves ``ops`` (``float()`` or ``math`` of a value,
+    which give NaN on a symbol).
+
     Raises:
         ValueError: the law does not trace (it branches on a value, or returns the wrong
-            shapes); the message says which.
+            shapes) or its trace differs from its NumPy evaluation; the message says which.
     """
     try:
         fc = _control_function(ctrl, structure, pc_const)
-    except (TypeError, RuntimeError, NotImplementedError) as exc:
-        raise ValueError(f"{ctrl.name}'s law does not trace on symbols: "
-                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
-                         ) from None
+    except Exception as exc:  # noqa: BLE001 - whatever a law does wrong on symbols
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{ctrl.name}'s law does not trace on symbols ({why})") from None
+    if probe is not None:
+        _check_trace(ctrl, fc, probe)
     fr = _rk4_function(structure, smooth, float(eps), pp_const)
     gen = ca.CodeGenerator("a3_gen.c", {"with_header": False, "with_export": False})
     gen.add(fc)
@@ -148,6 +153,46 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
     return LoopCode(source=gen.dump(), n=n, states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
                     has_surface=bool(ctrl.has_surface))
+
+
+@dataclass(frozen=True)
+class Probe:
+    """One sample the traced law is checked at: the run's first state and reference, the
+    first run's gains and internal state, and the controller model's parameters."""
+
+    q: np.ndarray
+    v: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    pc: np.ndarray
+
+
+def _check_trace(ctrl: Controller, fc: ca.Function, probe: Probe) -> None:
+    from ..controllers.ops import NumpyOps
+
+    n = ctrl.n
+    gains = {k: ctrl.gains[k][:1] for k in ctrl.gain_names}
+    state0 = ctrl.initial_state()
+    state = {k: np.asarray(state0[k])[:1] for k in ctrl.state_names}
+    q, v = probe.q.reshape(1, n), probe.v.reshape(1, n)
+    u, s, new = ctrl.control(NumpyOps(ctrl.model, 1), gains, state, q, v, probe.q_ref,
+                             probe.v_ref, probe.a_ref)
+    want = [np.asarray(u, float).reshape(-1),
+            np.zeros(n) if s is None else np.asarray(s, float).reshape(-1),
+            np.concatenate([np.asarray(new[k], float).reshape(-1) for k in ctrl.state_names])
+            if ctrl.state_names else np.zeros(0)]
+    st = (np.concatenate([state[k].reshape(-1) for k in ctrl.state_names])
+          if ctrl.state_names else np.zeros(0))
+    got = fc(probe.q, probe.v, st, probe.q_ref, probe.v_ref, probe.a_ref,
+             gain_rows(ctrl)[0], probe.pc, np.array([ctrl.h, ctrl.eps]))
+    for name, w, g in zip(("torque", "sliding variable", "state"), want, got, strict=True):
+        g = np.asarray(g, dtype=float).reshape(-1)
+        ok = np.isclose(g, w, rtol=1e-9, atol=1e-9) | (np.isnan(g) & np.isnan(w))
+        if not ok.all():
+            raise ValueError(f"{ctrl.name}'s law on symbols gives another {name} than on NumPy "
+                             f"({g[~ok][0]:.6g} vs {w[~ok][0]:.6g}); compute with ops' "
+                             "functions only (no float(), math or NumPy of a value)")
 
 
 def gain_rows(ctrl: Controller) -> np.ndarray:

@@ -93,13 +93,35 @@ def _structure(model: pin.Model) -> Any:
     return _structures[sig]
 
 
+#: instance attributes that are inputs of the loop or not part of the law
+_NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
+
+
+def _plain(x: Any) -> Any:
+    """``x`` as a repr-able key part, or None for what cannot shape a law (functions, ...)."""
+    if isinstance(x, np.ndarray):
+        return (x.dtype.str, x.shape, x.tobytes())
+    if x is None or isinstance(x, bool | int | float | str | bytes | np.generic):
+        return x
+    if isinstance(x, tuple | list | frozenset | set):
+        return tuple(_plain(v) for v in (sorted(x, key=repr) if isinstance(x, set | frozenset)
+                                         else x))
+    if isinstance(x, dict):
+        return tuple(sorted((str(k), _plain(v)) for k, v in x.items()))
+    return None
+
+
 def _config(ctrl: Controller) -> str:
-    """What the generated law depends on besides the gains, h and eps (inputs)."""
-    lim = None if ctrl.torque_limit is None else tuple(np.asarray(ctrl.torque_limit).tolist())
-    wrap = None if ctrl.wrap is None else tuple(bool(x) for x in ctrl.wrap)
+    """What the generated law depends on besides the gains, h and eps (inputs): its class,
+    every plain instance attribute (a plug-in's own options) and the plain class attributes
+    of its classes (a value changed at run time)."""
     cls = type(ctrl)
-    return repr((cls.__module__, cls.__qualname__, ctrl.n, ctrl.law, ctrl.switching, lim,
-                 bool(ctrl.anti_windup), wrap))
+    own = {k: _plain(v) for k, v in vars(ctrl).items()
+           if k not in _NOT_CONFIG and not k.startswith("_df")}
+    klass = [(c.__qualname__, {k: _plain(v) for k, v in vars(c).items()
+                               if not k.startswith("__") and _plain(v) is not None})
+             for c in cls.__mro__ if c is not object]
+    return repr((cls.__module__, cls.__qualname__, sorted(own.items()), klass))
 
 
 #: the modules whose code the generated loop depends on (beside the law's own)
@@ -217,6 +239,7 @@ def closed_loop(
         return None
     batch, n, steps = ctrl.batch, ctrl.n, t.size
     fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
+    eps = eps if smooth else 1.0  # the sign law has no boundary layer
     pc = _params([ctrl.model.model])
     pp = _params(models)
     if pp.shape[0] not in (1, batch):
@@ -229,9 +252,11 @@ def closed_loop(
     config = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
 
     def source() -> str:
-        from .codegen import generate
+        from .codegen import Probe, generate
 
-        return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed).source
+        probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
+        return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed,
+                        probe=probe).source
 
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
