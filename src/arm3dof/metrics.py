@@ -169,9 +169,13 @@ def _shift(info: StepInfo, t0: float) -> StepInfo:
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Trapezoid integral along the last-but-one axis (time) of ``y`` (B, T, ...)."""
-    dt = np.diff(t)
-    return np.einsum("t,bt...->b...", dt, 0.5 * (y[:, 1:] + y[:, :-1]))
+    """Trapezoid integral along axis 1 (time) of ``y`` (B, T, ...), summed in time order
+    (as the native loop sums J, so the two agree to the bit)."""
+    dt = np.diff(t).reshape((-1,) + (1,) * (y.ndim - 2))
+    terms = dt * (0.5 * (y[:, 1:] + y[:, :-1]))
+    if terms.shape[1] == 0:
+        return np.zeros(terms.shape[:1] + terms.shape[2:])
+    return np.cumsum(terms, axis=1)[:, -1]
 
 
 def cost_j(res: SimResult, w: float = 0.05) -> np.ndarray:
