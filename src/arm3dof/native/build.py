@@ -29,8 +29,10 @@ log = logging.getLogger(__name__)
 
 _HERE = Path(__file__).parent
 #: Compiler flags: no floating-point contraction, so the loop repeats the NumPy path's
-#: arithmetic (rounding aside from libm); -O2 compiles large generated files quickly.
-FLAGS = ("-O2", "-ffp-contract=off", "-fno-math-errno", "-shared", "-fPIC", "-pthread", "-w")
+#: arithmetic (rounding aside from libm); -O2 compiles large generated files quickly;
+#: -march=native for this machine's vector width (the CPU is part of the cache key).
+FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-shared", "-fPIC",
+         "-pthread", "-w")
 
 
 def enabled() -> bool:
@@ -50,6 +52,20 @@ def casadi_version() -> str:
     except ImportError:
         return ""
     return str(getattr(casadi, "__version__", ""))
+
+
+def _cpu() -> str:
+    """What -march=native compiles for: the CPU's model and flags (Linux), else the platform."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            text = f.read(65536)
+    except OSError:
+        import platform
+
+        return platform.machine() + platform.processor()
+    keep = [line for line in text.splitlines()
+            if line.startswith(("model name", "flags", "Features", "CPU part"))]
+    return "\n".join(dict.fromkeys(keep))
 
 
 def compiler() -> str | None:
@@ -78,10 +94,14 @@ def _compile(source: str, n: int, dest: Path) -> None:
         work = Path(tmpdir)
         (work / "a3_gen.c").write_text(source)
         tmp = work / "loop.so"
-        cmd = [cc, *FLAGS, f"-DA3_NV={n}", f"-I{work}", str(_HERE / "loop.c"), "-o", str(tmp),
-               "-lm"]
+        cmd = [cc, *FLAGS, f"-DA3_NV={n}", f"-I{work}", str(_HERE / "loop.c"), "-o", str(tmp)]
         nice = [] if not shutil.which("nice") else ["nice", "-n", "10"]
-        proc = subprocess.run(nice + cmd, capture_output=True, text=True, check=False)
+        # with glibc's vector math (libmvec) where it links, else libm lane by lane
+        proc = subprocess.run([*nice, *cmd, "-DA3_MVEC", "-lmvec", "-lm"], capture_output=True,
+                              text=True, check=False)
+        if proc.returncode != 0:
+            proc = subprocess.run([*nice, *cmd, "-lm"], capture_output=True, text=True,
+                                  check=False)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the native loop failed ({proc.returncode}): "
                                f"{proc.stderr.strip().splitlines()[-1:] or ''}")
@@ -108,7 +128,7 @@ class Builds:
     def key(*parts: str | bytes) -> str:
         """The cache key of a loop: what it is generated from (``parts``), ``loop.c`` and the
         flags."""
-        return _digest(*parts, (_HERE / "loop.c").read_bytes(), *FLAGS)
+        return _digest(*parts, (_HERE / "loop.c").read_bytes(), *FLAGS, _cpu())
 
     def path(self, key: str) -> Path:
         return cache_dir() / f"loop-{key}.so"

@@ -14,7 +14,8 @@ joints; the gains, the control period and eps are inputs):
   ``tanh(v/eps)``), in the order of operations of :func:`arm3dof.simulate.simulate`'s NumPy
   path; ``pp`` the plant's inertial parameters.
 
-``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and the batch.
+Both are written as C by :mod:`arm3dof.native.simd` on several runs at once (one lane per
+run); ``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and the batch.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numpy as np
 
 from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
+from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
 __all__ = ["LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
@@ -37,7 +39,7 @@ class LoopCode:
     """Generated C and the sizes the driver needs.
 
     Attributes:
-        source: the C text (CasADi's generated functions ``a3_ctrl``, ``a3_rk4``).
+        source: the C text (the functions ``a3_ctrl``, ``a3_rk4`` on lanes of runs).
         n: joints. states: the law's internal state values per run (``m n``).
         gains: gain values per run (``len(gain_names) n``). params: inertial parameters
         per model (``10 n``). has_surface: whether ``s`` is meaningful.
@@ -146,11 +148,13 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
     if probe is not None:
         _check_trace(ctrl, fc, probe)
     fr = _rk4_function(structure, smooth, float(eps), pp_const)
-    gen = ca.CodeGenerator("a3_gen.c", {"with_header": False, "with_export": False})
-    gen.add(fc)
-    gen.add(fr)
     n = structure.n
-    return LoopCode(source=gen.dump(), n=n, states=len(ctrl.state_names) * n,
+    try:
+        source = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude(),
+                             emit(fc, "a3_ctrl"), emit(fr, "a3_rk4")])
+    except NotImplementedError as exc:
+        raise ValueError(f"{ctrl.name}'s law: {exc}") from None
+    return LoopCode(source=source, n=n, states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
                     has_surface=bool(ctrl.has_surface))
 

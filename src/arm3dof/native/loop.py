@@ -125,7 +125,8 @@ def _config(ctrl: Controller) -> str:
 
 
 #: the modules whose code the generated loop depends on (beside the law's own)
-_GENERATORS = ("native/codegen.py", "native/symbolic_ops.py", "model/symbolic.py",
+_GENERATORS = ("native/codegen.py", "native/simd.py", "native/build.py",
+               "native/symbolic_ops.py", "model/symbolic.py",
                "controllers/base.py", "controllers/ops.py")
 _file_digests: dict[str, bytes] = {}
 
@@ -288,12 +289,13 @@ def closed_loop(
     nthreads = max(1, min(batch, cores() if threads is None else int(threads)))
     failed = lib.a3_loop(
         ctypes.c_int(batch), ctypes.c_int(n), ctypes.c_int(steps), ctypes.c_int(substeps),
-        ctypes.c_int(states), ctypes.c_int(n_gains), ctypes.c_double(ctrl.h),
+        ctypes.c_int(states), ctypes.c_int(n_gains), ctypes.c_int(pp.shape[1]),
+        ctypes.c_double(ctrl.h),
         ctypes.c_double(ctrl.eps),
         ctypes.c_double(max_speed), ctypes.c_double(0.0 if cost_weight is None else cost_weight),
         _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), ctypes.c_int(taud_rows),
         _ptr(q0_c), _ptr(v0_c),
-        _ptr(st0), _ptr(gains), _ptr(pc), ctypes.c_int(0), _ptr(pp),
+        _ptr(st0), _ptr(gains), _ptr(pp),
         ctypes.c_int(0 if one_plant else pp.shape[1]), _ptr(fv), _ptr(fs),
         ctypes.c_int(f_stride), _ptr(wrap_i, ctypes.c_int), _ptr(q_out), _ptr(v_out),
         _ptr(u_out), _ptr(s_out), _ptr(cost), _ptr(div_k, ctypes.c_int),
