@@ -2,8 +2,9 @@
 
 Prints, for the ``step`` scenario adapted to the robot (10 s at h = 0.01 s, RK4):
 
-* closed-loop control steps per second for one run and for a batch of 50, with the NumPy
-  and the native plant step (medians of ``--repeat`` runs);
+* closed-loop control steps per second for one run and for a batch of 50, on the NumPy path
+  and on the native closed loop (``arm3dof.native.loop``; medians of ``--repeat`` runs, after
+  one untimed call that builds the loop);
 * the wall time of one STSMC tuning run with per-joint gains (``--swarm`` x ``--iters``).
 
     python scripts/bench_arm.py                 # Panda, 7 joints
@@ -20,14 +21,16 @@ import numpy as np
 
 from arm3dof import load_robot, load_scenario
 from arm3dof.controllers.gains import tuning_bounds
-from arm3dof.model.dynamics import Dynamics
+from arm3dof.exceptions import ConfigError
+from arm3dof.native.loop import cores
 from arm3dof.studies.pso import Objective, TuneConfig, tune
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="panda")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=None,
+                    help="threads (default: the cores this process may use)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--swarm", type=int, default=50)
     ap.add_argument("--iters", type=int, default=40)
@@ -38,11 +41,17 @@ def main() -> None:
     q0 = np.array(sc.q0)
     lower, upper = tuning_bounds("stsmc", robot, q0)
     steps = round(sc.duration / sc.h)
-    native_ok = Dynamics(robot).native_plant(compile_if_missing=True) is not None
-    backends = ["numpy", "native"] if native_ok else ["numpy"]
     rng = np.random.default_rng(0)
+    try:  # builds the native loop now if it is not cached (untimed)
+        Objective(robot, sc, "stsmc", 0.05, threads=args.threads, backend="native")(
+            lower + (upper - lower) * rng.random((2, lower.size)))
+        backends = ["numpy", "native"]
+    except ConfigError as exc:
+        print(f"native closed loop not available: {exc}")
+        backends = ["numpy"]
+    threads = cores() if args.threads is None else args.threads
     print(f"{robot.name}: {robot.nv} joints, {steps} control steps of {sc.h} s, RK4 x "
-          f"{sc.substeps}, threads {args.threads}")
+          f"{sc.substeps}, threads {threads}")
     for backend in backends:
         for batch in (1, 50):
             x = lower + (upper - lower) * rng.random((batch, lower.size))

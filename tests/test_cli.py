@@ -322,9 +322,11 @@ def test_tune_end_to_end_interrupt_resume_and_use(tmp_path, monkeypatch, no_figu
     a = tmp_path / "a"
     code, stdout, err = cli([*TUNE, "--out", str(a)])
     assert code == 0, err
-    for name in ("gains.toml", "history.csv", "convergence.png", "metrics.json",
-                 "manifest.json", "checkpoint.npz"):
+    for name in ("gains.toml", "history.csv", "metrics.json", "manifest.json",
+                 "checkpoint.npz"):
         assert (a / name).is_file(), name
+    assert not list(a.glob("*.png"))  # figures only with --plots (below) or --report
+    assert "--plots" in stdout
     hist = read_history(a / "history.csv")
     assert hist[0] == ["iteration", "best_cost", "mean_cost"] and len(hist) == 4
     best = [float(r[1]) for r in hist[1:]]
@@ -373,6 +375,16 @@ def test_tune_end_to_end_interrupt_resume_and_use(tmp_path, monkeypatch, no_figu
 def read_history_from_checkpoint(out: Path) -> list[float]:
     with np.load(out / "checkpoint.npz") as ck:
         return list(ck["history"])
+
+
+def test_tune_plots_draws_the_convergence_and_the_tuned_response(tmp_path):
+    out = tmp_path / "t"
+    code, stdout, err = cli([*TUNE, "--plots", "--out", str(out)])
+    assert code == 0, err
+    pngs = {p.name for p in out.glob("*.png")}
+    assert {"convergence.png", "positions.png", "torques.png", "overview.png"} <= pngs
+    assert "--plots also" not in stdout
+    assert all(name in stdout for name in pngs)
 
 
 def test_tune_refuses_a_nonempty_out(tmp_path):

@@ -524,7 +524,8 @@ def test_killed_tune_leaves_complete_files_and_resumes(tmp_path):
     while the final outputs are written): every file left is complete, and ``--resume``
     ends with the gains, history and metrics of an uninterrupted run, byte for byte."""
     iters = 30
-    args = ["tune", "stsmc", "--swarm", "10", "--iters", str(iters), "--backend", "numpy"]
+    args = ["tune", "stsmc", "--swarm", "10", "--iters", str(iters), "--backend", "numpy",
+            "--plots"]
     base = [PY, "-m", "arm3dof", *args]
     ref = subprocess.run([*base, "--out", "ref"], cwd=tmp_path, capture_output=True,
                          timeout=300)

@@ -162,7 +162,7 @@ def sine_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def tune_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("report") / "tune"
-    assert main(["tune", "smc", "--swarm", "4", "--iters", "2", "--duration", "1",
+    assert main(["tune", "smc", "--swarm", "4", "--iters", "2", "--duration", "1", "--plots",
                  "--out", str(out)]) == 0
     return out
 

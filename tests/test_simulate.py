@@ -15,8 +15,8 @@ from arm3dof import PID, SMC, STSMC, load_gains, load_robot, load_scenario
 from arm3dof.controllers import OpenLoop
 from arm3dof.controllers.gains import tuning_bounds
 from arm3dof.exceptions import ConfigError, Diverged
-from arm3dof.native.build import compiler
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.native.build import compiler
 from arm3dof.perturbations import Disturbance, Friction, Pulse
 from arm3dof.references import Step
 from arm3dof.result import SimResult

@@ -26,7 +26,6 @@ from .common import (
     load_scenario_from,
     plant_overrides,
     playback_speed,
-    positive_int,
     seed,
     warn_unused_options,
 )
@@ -150,7 +149,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     add_time_options(p)
     p.add_argument("--seed", type=seed, default=0, help="seed of the disturbance noise")
     add_controller_options(p)
-    p.add_argument("--threads", type=positive_int, default=1,
+    p.add_argument("--threads", type=int, default=1,
                    help="Pinocchio threads of the NumPy path (default 1)")
     add_backend_option(p)
     p.add_argument("--report", action="store_true",

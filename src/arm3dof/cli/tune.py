@@ -105,7 +105,7 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     try:
         run = tuning.run_tuning(plan, out, resume=args.resume is not None,
                                 on_iteration=bar.update, command=["arm3dof", *args.argv],
-                                report=args.report)
+                                report=args.report, plots=args.plots)
     except KeyboardInterrupt:
         bar.close()
         if (out / "gains.toml").exists():
@@ -147,6 +147,9 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
         print(metrics_table(run.thesis))
     print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {sc.scenario.name} --controller "
           f"{cls.source} --gains {out / 'gains.toml'}), " + ", ".join(run.files[1:]))
+    if not (args.plots or args.report):
+        print("  (--plots also draws the convergence and the tuned response over the thesis "
+              "gains')")
     return 0
 
 
@@ -160,8 +163,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "tune", help="tune a controller's gains by PSO (pyswarms)",
         description="Minimise the cost J (4.25) of a scenario over a controller's gains with "
                     "particle swarm optimisation; writes gains.toml, history.csv, "
-                    "convergence.png, metrics.json and a checkpoint after every iteration "
-                    "(--resume continues an interrupted run).",
+                    "metrics.json and a checkpoint after every iteration (--resume continues "
+                    "an interrupted run); --plots adds the figures, --report a report.",
         epilog="examples:\n  arm3dof tune stsmc\n  arm3dof tune smc --robot ur5 --swarm 20 "
                "--iters 10\n  arm3dof tune stsmc --robust --samples 8 --statistic 0.9",
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -184,7 +187,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
-    p.add_argument("--report", action="store_true", help="also write report.html")
+    p.add_argument("--plots", action="store_true",
+                   help="also write convergence.png and the tuned gains' figures over the "
+                        "thesis gains' (positions.png, ...; about 3 s of plotting)")
+    p.add_argument("--report", action="store_true",
+                   help="also write report.html (with the figures of --plots)")
     p.add_argument("--robust", action="store_true",
                    help="optimise J over sampled plants (payload, masses, friction)")
     p.add_argument("--samples", type=positive_int, default=8,

@@ -256,8 +256,14 @@ def run_tuning(
     on_iteration: Callable[[int, float], None] | None = None,
     command: Sequence[str] = (),
     report: bool = False,
+    plots: bool = False,
 ) -> TuningRun:
     """Run the planned tuning in ``out`` (see the module docstring).
+
+    ``plots`` also writes ``convergence.png`` and the tuned gains' figure set over the
+    thesis gains' (``positions.png``, ...: about 3 s of matplotlib for the thesis arm, which
+    is most of a tuning run's time now); ``report`` writes ``report.html`` and implies
+    ``plots``.
 
     A ``KeyboardInterrupt`` writes the best gains so far to ``gains.toml`` (the checkpoint
     of the last complete iteration stays for ``resume``) and is re-raised.
@@ -275,7 +281,8 @@ def run_tuning(
         except OSError as exc:
             raise OutputError(f"cannot write the output directory {out}: {exc}") from None
         try:
-            return _run_tuning(plan, out, resume, on_iteration, command, report)
+            return _run_tuning(plan, out, resume, on_iteration, command, report,
+                               plots or report)
         except BaseException:
             if created and out.is_dir() and not any(out.iterdir()):
                 out.rmdir()  # it failed before writing anything: leave nothing behind
@@ -284,7 +291,7 @@ def run_tuning(
 
 def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                 on_iteration: Callable[[int, float], None] | None, command: Sequence[str],
-                report: bool) -> TuningRun:
+                report: bool, plots: bool) -> TuningRun:
     objective = plan.objective()
     cfg, name = plan.config, plan.cls.name
     ckpt = out / "checkpoint.npz"
@@ -317,8 +324,8 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                f"{result.cost:.6g} (w = {cfg.w:g}), swarm {cfg.swarm}, {cfg.iters} "
                f"iterations, seed {cfg.seed}")
     front = None
-    files = ["gains.toml", "history.csv", "convergence.png", "metrics.json", "manifest.json",
-             "checkpoint.npz"]
+    files = ["gains.toml", "history.csv", *(["convergence.png"] if plots else []),
+             "metrics.json", "manifest.json", "checkpoint.npz"]
     if many:
         front, chosen = _write_front(plan, objective, out)
         result = dataclasses.replace(result, gains=chosen, vector=front.points[front.knee])
@@ -334,11 +341,12 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     write_csv(out / "history.csv", ["iteration", "best_cost", "mean_cost"],
               ([i + 1, b, m] for i, (b, m) in enumerate(zip(result.history, result.mean_cost,
                                                              strict=True))))
-    from ..viz.plots import plot_convergence, save_figure
+    if plots:
+        from ..viz.plots import plot_convergence, save_figure
 
-    save_figure(plot_convergence(list(result.history), title=f"PSO convergence · "
-                                 f"{plan.cls.display_name()} · {sc.name}"),
-                out / "convergence.png")
+        save_figure(plot_convergence(list(result.history), title=f"PSO convergence · "
+                                     f"{plan.cls.display_name()} · {sc.name}"),
+                    out / "convergence.png")
     opts = dict(plan.options)
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
@@ -349,13 +357,15 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                                 on_divergence="mark", **opts)
         rows["thesis_gains"] = thesis.metrics[name].as_dict()
     atomic_write_json(out / "metrics.json", rows)
-    from ..viz.plots import write_figure_set
+    figures: list[str] = []
+    if plots:
+        from ..viz.plots import write_figure_set
 
-    label = plan.cls.display_name()
-    runs = {f"{label} · tuned": tuned.results[name]}
-    if thesis is not None:
-        runs[f"{label} · thesis's gains"] = thesis.results[name]
-    figures = [p.name for p in write_figure_set(runs, out)]
+        label = plan.cls.display_name()
+        runs = {f"{label} · tuned": tuned.results[name]}
+        if thesis is not None:
+            runs[f"{label} · thesis's gains"] = thesis.results[name]
+        figures = [p.name for p in write_figure_set(runs, out)]
     record = controller_record(plan.cls, result.gains, tuned.options["per_controller"][name])
     tune_info = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(cfg).items()}
     tune_info.update({"statistic": plan.statistic, "robust_samples": len(plan.plants),
