@@ -564,8 +564,8 @@ def test_killed_tune_leaves_complete_files_and_resumes(tmp_path):
 
 def test_ctrl_c_during_tune_keeps_best_gains(tmp_path):
     """SIGINT: exit 130, best-so-far gains.toml, a resumable checkpoint."""
-    cmd = [PY, "-m", "arm3dof", "tune", "stsmc", "--swarm", "10", "--iters", "30",
-           "--backend", "numpy", "--out", "t"]
+    cmd = [PY, "-m", "arm3dof", "tune", "stsmc", "--swarm", "10", "--iters", "300",
+           "--backend", "numpy", "--out", "t"]  # minutes unless interrupted
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.monotonic() + 60

@@ -831,8 +831,10 @@ def test_ctrl_c_to_a_sweep_process_group(when, tmp_path):
     import signal
     import time
 
-    cmd = [PY, "-m", "arm3dof", "sweep", "step", "--samples", "64", "--chunk", "4",
-           "--workers", "2", "--duration", "2", "--out", "sw"]
+    # long enough (64 chunks of 10-s runs) that the signal lands while it works, even on
+    # the native loop on a busy machine
+    cmd = [PY, "-m", "arm3dof", "sweep", "step", "--samples", "256", "--chunk", "4",
+           "--workers", "2", "--duration", "10", "--out", "sw"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     chunks = tmp_path / "sw" / "chunks"

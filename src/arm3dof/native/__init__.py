@@ -5,3 +5,5 @@ CasADi symbols, :mod:`.codegen` turns law and plant step into C, :mod:`.build` c
 caches it, and :mod:`.loop` runs a batch over the whole horizon with it (what
 :func:`arm3dof.simulate.simulate` and :func:`arm3dof.simulate.simulate_cost` call).
 """
+
+__all__: list[str] = []
