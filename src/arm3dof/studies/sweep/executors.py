@@ -33,12 +33,22 @@ def _ignore_sigint() -> None:
 
 @contextlib.contextmanager
 def _sigint_ignored() -> Iterator[None]:
-    """Ctrl-C ignored while worker processes are started: they inherit the ignored
-    SIGINT from their start (Python keeps an inherited SIG_IGN), so a Ctrl-C to the
-    process group does not print a KeyboardInterrupt traceback per worker, not even one
-    still importing arm3dof."""
+    """Ctrl-C held back while worker processes are started: they inherit SIGINT blocked
+    from their start (and their initializer then ignores it), so a Ctrl-C to the process
+    group does not print a KeyboardInterrupt traceback per worker, not even one still
+    importing arm3dof. In this process a Ctrl-C that arrives meanwhile is only deferred: it
+    is delivered when the block ends (ignoring it instead lost it when it came during one of
+    the many submits of a fast sweep). Where signals cannot be blocked (not POSIX), SIGINT
+    is ignored for the moment instead."""
     if threading.current_thread() is not threading.main_thread():
         yield
+        return
+    if hasattr(signal, "pthread_sigmask"):
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
         return
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
