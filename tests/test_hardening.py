@@ -562,12 +562,20 @@ def test_killed_tune_leaves_complete_files_and_resumes(tmp_path):
         assert (out / f).read_bytes() == (tmp_path / "ref" / f).read_bytes(), f
 
 
+def terminal_sigint() -> None:
+    """A child's SIGINT as a terminal's Ctrl-C finds it: default and unblocked, whatever
+    this test process inherited or left (a full run once started the child with SIGINT
+    ignored, and the signal never arrived)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def test_ctrl_c_during_tune_keeps_best_gains(tmp_path):
     """SIGINT: exit 130, best-so-far gains.toml, a resumable checkpoint."""
     cmd = [PY, "-m", "arm3dof", "tune", "stsmc", "--swarm", "10", "--iters", "300",
            "--backend", "numpy", "--out", "t"]  # minutes unless interrupted
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=terminal_sigint)
     deadline = time.monotonic() + 60
     while not (tmp_path / "t" / "checkpoint.npz").exists() and time.monotonic() < deadline:
         time.sleep(0.02)

@@ -835,8 +835,10 @@ def test_ctrl_c_to_a_sweep_process_group(when, tmp_path):
     # the native loop on a busy machine
     cmd = [PY, "-m", "arm3dof", "sweep", "step", "--samples", "256", "--chunk", "4",
            "--workers", "2", "--duration", "10", "--out", "sw"]
+    from test_hardening import terminal_sigint
+
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+                            text=True, start_new_session=True, preexec_fn=terminal_sigint)
     chunks = tmp_path / "sw" / "chunks"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:

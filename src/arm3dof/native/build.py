@@ -11,6 +11,7 @@ long it took; nothing is printed when the library is cached. The compiler runs a
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import logging
 import os
@@ -54,6 +55,7 @@ def casadi_version() -> str:
     return str(getattr(casadi, "__version__", ""))
 
 
+@functools.lru_cache(maxsize=1)
 def _cpu() -> str:
     """What -march=native compiles for: the CPU's model and flags (Linux), else the platform."""
     try:
@@ -74,6 +76,12 @@ def compiler() -> str | None:
         if name and shutil.which(name):
             return name
     return None
+
+
+@functools.lru_cache(maxsize=1)
+def _driver() -> bytes:
+    """``loop.c``'s text (read once)."""
+    return (_HERE / "loop.c").read_bytes()
 
 
 def _digest(*parts: str | bytes) -> str:
@@ -128,7 +136,7 @@ class Builds:
     def key(*parts: str | bytes) -> str:
         """The cache key of a loop: what it is generated from (``parts``), ``loop.c`` and the
         flags."""
-        return _digest(*parts, (_HERE / "loop.c").read_bytes(), *FLAGS, _cpu())
+        return _digest(*parts, _driver(), *FLAGS, _cpu())
 
     def path(self, key: str) -> Path:
         return cache_dir() / f"loop-{key}.so"

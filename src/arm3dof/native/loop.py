@@ -12,9 +12,10 @@ stays the reference. It can take a problem when:
   may differ per run: a plant mismatch, robust tuning's plants, a sweep's samples);
 * a C compiler is there and ``ARM3DOF_NATIVE`` is not ``0``.
 
-A loop that is not compiled yet is compiled on first use (one to three seconds, announced
-on stderr; :class:`~arm3dof.native.build.Builds`), for ``"auto"`` as for ``"native"``: the
-path a problem takes never depends on timing, so the same inputs give the same bytes.
+A loop that is not compiled yet is compiled on first use (0.3-1 s for the thesis arm, 3-7 s
+for a 7-joint arm, announced on stderr; :class:`~arm3dof.native.build.Builds`), for
+``"auto"`` as for ``"native"``: the path a problem takes never depends on timing, so the
+same inputs give the same bytes.
 """
 
 from __future__ import annotations
