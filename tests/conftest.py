@@ -51,3 +51,24 @@ def states() -> States:
         w=rng.uniform(-5.0, 5.0, (n, 3)),
         tau=rng.uniform(-20.0, 20.0, (n, 3)),
     )
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch):
+    """The working directory of the CLI cases, with their input files under ``in/``
+    (``tests/_cases.py``; ``tests/test_input_cli_errors.py`` has its own ``workdir``)."""
+    from _cases import ATTRS, SCENARIO
+    from _urdfs import put, urdf_with
+
+    files = {
+        "scenario.toml": SCENARIO,
+        "big.toml": SCENARIO + "# " + "x" * 1_100_000 + "\n",
+        "nested.toml": "a = " + "[" * 5000 + "]" * 5000 + "\n",
+        "attributes.urdf": urdf_with("").replace('<link name="base"/>',
+                                                 f'<link name="base" {ATTRS}/>'),
+        "bom.toml": "\ufeff" + SCENARIO,
+    }
+    for name, text in files.items():
+        put(tmp_path / "in" / name, text)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
