@@ -201,7 +201,7 @@ def test_collada_image_references_are_not_requested(browser, tmp_path):
     """A COLLADA mesh whose material is textured by a file outside the directory: the
     scene embeds it without its images, so the page requests nothing but itself (three.js's
     Collada loader would fetch ``../../../secret/key.png``) and logs no error."""
-    from test_hardening2 import DAE_WITH_IMAGE, mesh, put, urdf_with
+    from _urdfs import DAE_WITH_IMAGE, mesh, put, urdf_with
 
     put(tmp_path / "secret" / "key.png", b"\x89PNG\r\n\x1a\n")
     d = tmp_path / "a" / "b" / "arm"

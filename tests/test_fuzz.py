@@ -98,7 +98,7 @@ def test_any_gain_values_are_valid_or_invalid_gains(name, data):
 def test_gains_through_run_experiment(name, data):
     """The same through the API a run uses (gains resolved, then the controller built):
     an Experiment with finite results, InvalidGains, or Diverged. (Strings and ragged
-    lists are the bug xfailed as test_hardening's gains-not-numeric.)"""
+    lists are the bug xfailed as test_input_cli_errors.py's gains-not-numeric.)"""
     from arm3dof.studies.experiment import run_experiment
 
     cls = CONTROLLERS[name]
@@ -456,7 +456,7 @@ def test_time_options(h, duration, substeps):
     """--h/--duration/--substeps of any value: a scenario whose time grid exists, or
     ConfigError (zero, negative, NaN, not a whole number of periods).
 
-    (h is kept >= 1 ms: a tiny h is the MemoryError bug of test_hardening's
+    (h is kept >= 1 ms: a tiny h is the MemoryError bug of test_input_cli_errors.py's
     test_huge_step_count.)"""
     from arm3dof.simulate import time_grid
 

@@ -25,6 +25,7 @@ import tomli_w
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from _scenes import embedded_meshes
 from arm3dof.cli import main
 from arm3dof.controllers import CONTROLLERS
 from arm3dof.exceptions import Arm3dofError, ConfigError
@@ -32,7 +33,6 @@ from arm3dof.robots import bundled_urdf_dir, load_robot
 from arm3dof.scenarios import available_scenarios
 from arm3dof.scenarios.scenario import _builtin_dir
 from arm3dof.tomlfile import read_toml
-from test_hardening2 import embedded_meshes
 
 #: ``ARM3DOF_FUZZ_EXAMPLES=3000 ARM3DOF_FUZZ_RANDOM=1 pytest tests/test_fuzz_cli.py`` runs
 #: a longer, not derandomised campaign (what found the bugs in docs/reliability.md)
