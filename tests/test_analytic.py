@@ -1,12 +1,12 @@
-"""The closed-form model (model.analytic) against SPEC §2 as written, and its own identities."""
+"""The closed-form model (thesis.analytic) against docs/model.md, and its own identities."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from arm3dof.model import analytic
-from arm3dof.model.analytic import ArmParams
+from arm3dof.thesis import analytic
+from arm3dof.thesis.analytic import ArmParams
 
 P = ArmParams.point_mass()
 BOTH = [ArmParams.point_mass(), ArmParams.rods()]
@@ -19,7 +19,7 @@ def rel_close(actual: np.ndarray, desired: np.ndarray, rtol: float = 1e-12) -> N
 
 
 def potential_energy(q: np.ndarray, p: ArmParams) -> np.ndarray:
-    """SPEC §2: ``PE = m2 g (l1 + r2 S2) + m3 g (l1 + l2 S2 + r3 S23)`` [J], (B,)."""
+    """docs/model.md: ``PE = m2 g (l1 + r2 S2) + m3 g (l1 + l2 S2 + r3 S23)`` [J], (B,)."""
     s2, s23 = np.sin(q[:, 1]), np.sin(q[:, 1] + q[:, 2])
     return p.m2 * p.g * (p.l1 + p.r2 * s2) + p.m3 * p.g * (p.l1 + p.l2 * s2 + p.r3 * s23)
 
@@ -35,7 +35,7 @@ def grad_fd(f, q: np.ndarray, h: float = 1e-5) -> np.ndarray:
 
 
 def test_mass_matrix_is_spec_3_54(states):
-    """M equals the entries of SPEC §2 (3.54) written out literally, on 1000 states."""
+    """M equals the entries of docs/model.md (3.54) written out literally, on 1000 states."""
     q = states.q
     m2, m3, l2, l3 = P.m2, P.m3, P.l2, P.l3
     c2, c3, c23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
@@ -48,7 +48,7 @@ def test_mass_matrix_is_spec_3_54(states):
 
 
 def test_coriolis_is_the_appendix_matrix(states):
-    """C equals the appendix code's matrix c11..c33 of SPEC §2, on 1000 states."""
+    """C equals the appendix code's matrix c11..c33 of docs/model.md, on 1000 states."""
     q, v = states.q, states.v
     m2, m3, l2, l3 = P.m2, P.m3, P.l2, P.l3
     s2, c2, s3 = np.sin(q[:, 1]), np.cos(q[:, 1]), np.sin(q[:, 2])
@@ -79,7 +79,7 @@ def test_coriolis_is_the_appendix_matrix(states):
 
 
 def test_gravity_is_spec_formula(states):
-    """G = [0, (m2+m3) g l2 C2 + m3 g l3 C23, m3 g l3 C23] (SPEC §2)."""
+    """G = [0, (m2+m3) g l2 C2 + m3 g l3 C23, m3 g l3 C23] (docs/model.md)."""
     q = states.q
     c2, c23 = np.cos(q[:, 1]), np.cos(q[:, 1] + q[:, 2])
     want = np.zeros_like(q)
@@ -90,7 +90,7 @@ def test_gravity_is_spec_formula(states):
 
 @pytest.mark.parametrize("p", BOTH, ids=IDS)
 def test_gravity_is_gradient_of_potential_energy(states, p):
-    """G = ∂PE/∂q with PE of SPEC §2 (finite differences, 1000 states)."""
+    """G = ∂PE/∂q with PE of docs/model.md (finite differences, 1000 states)."""
     q = states.q
     rel_close(analytic.gravity(q, p), grad_fd(lambda x: potential_energy(x, p), q), rtol=1e-8)
 

@@ -158,7 +158,7 @@ def test_report_is_frozen_and_typed(arm_report):
 
 def test_nan_never_passes():
     """A NaN measurement is a failure, whichever the relation."""
-    assert not checks._item("x", float("nan"), 1.0, "").passed
+    assert not checks.error_item("x", float("nan"), 1.0, "").passed
     item = CheckItem("y", float("nan"), 0.0, ">=", False)
     report = CheckReport("r", 1, 0, None, (item,), 1.0, 1.0, 1.0, 0)
     assert not report.passed

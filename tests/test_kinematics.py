@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arm3dof.exceptions import UnreachablePoint
-from arm3dof.model.analytic import ArmParams
-from arm3dof.model.kinematics import forward_kinematics, inverse_kinematics, tool_transform
+from arm3dof.thesis.analytic import ArmParams
+from arm3dof.thesis.kinematics import forward_kinematics, inverse_kinematics, tool_transform
 
 P = ArmParams.point_mass()
 #: DH frame 3 has z along joint 3's axis (the URDF's −y); the URDF tool frame is parallel to

@@ -11,17 +11,14 @@
   a fourth-order central finite difference of CRBA along ``v`` (not from ``C + Cᵀ``, which
   would make the check a tautology) and ``C`` is ``computeCoriolisMatrix``;
 * ``C(q,v)w polarisation`` — ``[h(q, v+w) − h(q, v−w)] / 4`` with ``h(q, v) = rnea(q, v, 0) −
-  G(q)`` (DESIGN.md, :meth:`Dynamics.coriolis_times`) equals ``computeCoriolisMatrix · w``.
+  G(q)`` (:meth:`Dynamics.coriolis_times`) equals ``computeCoriolisMatrix · w``.
 
-and, for the bundled thesis arms (``arm3dof`` → :meth:`ArmParams.point_mass`,
-``arm3dof-rods`` → :meth:`ArmParams.rods`), against the closed forms of SPEC §2:
-
-* ``M``, ``C``, ``C·v`` (from RNEA, ``rnea(q, v, 0) − G``) and ``G`` equal the analytic model;
-* ``ABA`` equals the analytic forward dynamics ``M⁻¹ (τ − C v − G)``;
-* the placement of the tool frame equals the DH forward kinematics
-  (:func:`arm3dof.kinematics.tool_transform`): the positions agree, and the orientations
-  differ by the constant rotation ``Rx(−90°)`` between the DH frame 3 (z along the joint-3
-  axis, the URDF's −y) and the URDF's tool frame (axes parallel to link 3's).
+and, when the robot's preset (:func:`arm3dof.presets.preset_for`) has a closed-form model,
+the comparisons its ``checks`` hook makes on the same states (for the thesis arm,
+:mod:`arm3dof.thesis.crosscheck`: ``M``, ``C``, ``C·v``, ``G``, ABA and the tool placement
+against the closed forms of ``docs/model.md``). A hook is called as ``hook(robot, dyn,
+sample)`` with the :class:`Dynamics` and the :class:`Sample` and returns
+:class:`ClosedFormChecks` (or None: no closed form for this robot); its items come first.
 
 **Errors.** Dynamic quantities are compared by a *relative error with a floor of one*: for
 each state ``b``, ``e_b = max|X_b − Y_b| / max(1, max|Y_b|)`` (the ``1`` in the quantity's SI
@@ -33,11 +30,11 @@ thus compared absolutely, large ones relatively. Kinematic differences are absol
 **Random states.** ``q`` is uniform within the joint limits where they are finite and
 non-degenerate (``lower < upper``), and in ``[−π, π]`` otherwise (unbounded or continuous
 joints, which Pinocchio represents by ``(cos, sin)``, are integrated from neutral); ``v`` and
-``w`` are uniform in ``[−v_max, v_max]`` [rad/s or m/s]; ``τ`` (thesis arms only) is uniform
-in ``[−20, 20]`` N·m.
+``w`` are uniform in ``[−v_max, v_max]`` [rad/s or m/s]; ``τ`` is uniform in ``[−20, 20]``
+N·m (for a closed form's forward dynamics).
 
-**Singular states.** The point-mass arm's ``m11`` vanishes when the arm stands vertical over
-its base, so ``M`` is singular there. A state is *numerically singular* when
+**Singular states.** ``M`` may be singular at some states (the thesis's point-mass arm: its
+``m11`` vanishes when the arm stands vertical over its base). A state is *numerically singular* when
 ``|λmin| ≤ SINGULAR_RCOND · λmax`` (``cond(M) ≥ 1e10``). Such states are not failures: they
 are counted and noted, left out of the positive-definiteness verdict and of the ABA
 comparison (forward dynamics is undefined there), and still take part in every other check
@@ -48,7 +45,6 @@ every state is singular. ``cond(M)`` is reported over all states (``inf`` where 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -56,43 +52,31 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ConfigError
+from ..presets import preset_for
 from ..robots import Robot
-from . import analytic
-from .analytic import ArmParams
 from .dynamics import Dynamics
-from .kinematics import tool_transform
 
 __all__ = [
-    "ANALYTIC_MODELS",
     "SINGULAR_RCOND",
-    "TOL_ANALYTIC",
     "TOL_IDENTITY",
-    "TOL_KINEMATICS",
     "TOL_SKEW",
     "CheckItem",
     "CheckReport",
+    "ClosedFormChecks",
+    "Sample",
     "cross_check",
+    "error_item",
+    "rel_error",
+    "singular_note",
 ]
 
-#: Robots with a closed-form model: robot name -> parameters of :mod:`arm3dof.analytic`.
-ANALYTIC_MODELS: dict[str, Callable[[], ArmParams]] = {
-    "arm3dof": ArmParams.point_mass,
-    "arm3dof-rods": ArmParams.rods,
-}
-
-#: Relative tolerance of Pinocchio against the closed forms.
-TOL_ANALYTIC = 1e-10
 #: Relative tolerance of exact identities (symmetry, CRBA vs RNEA, polarisation).
 TOL_IDENTITY = 1e-10
 #: Relative tolerance of the skew-symmetry of ``Ṁ − 2C`` (``Ṁ`` by finite differences).
 TOL_SKEW = 1e-8
-#: Absolute tolerance of the tool placement against the DH kinematics [m] and [-].
-TOL_KINEMATICS = 1e-10
 #: ``M`` is numerically singular when ``|λmin| ≤ SINGULAR_RCOND · λmax``.
 SINGULAR_RCOND = 1e-10
 
-#: Fixed rotation from the DH frame 3 to the URDF tool frame: ``R_urdf = R_dh · Rx(−90°)``.
-_R_DH_TO_TOOL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 #: Step of the finite difference of ``M`` along ``v``, as a joint displacement [rad].
 _FD_STEP = 1e-3
 #: Range of the random torques of the forward-dynamics comparison [N·m].
@@ -122,6 +106,33 @@ class CheckItem:
 
 
 @dataclass(frozen=True)
+class Sample:
+    """The states of a check and Pinocchio's quantities at them, as a closed-form hook sees
+    them: ``q`` (B, nq), ``v``, ``w``, ``tau`` (B, nv); ``m`` (B, nv, nv) [kg·m²], ``c``
+    (B, nv, nv) [N·m·s] at ``(q, v)``, ``g`` (B, nv) [N·m]; ``singular`` (B,) bool, the
+    states where ``M`` is numerically singular (leave them out of forward dynamics)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    w: np.ndarray
+    tau: np.ndarray
+    m: np.ndarray
+    c: np.ndarray
+    g: np.ndarray
+    singular: np.ndarray
+
+
+@dataclass(frozen=True)
+class ClosedFormChecks:
+    """What a preset's closed-form hook found: the model's short name (``"point_mass"``),
+    its description for the table's header, and its checks."""
+
+    model: str
+    description: str
+    items: tuple[CheckItem, ...]
+
+
+@dataclass(frozen=True)
 class CheckReport:
     """The result of :func:`cross_check`.
 
@@ -129,12 +140,14 @@ class CheckReport:
         robot: name of the robot checked.
         n_states: number of states checked (the random ones plus any ``extra_q``).
         seed: seed of the random states.
-        analytic_model: ``"point_mass"``, ``"rods"`` or ``None`` (no closed form).
+        analytic_model: the closed-form model's short name (the thesis arm:
+            ``"point_mass"`` or ``"rods"``), or None (no closed form).
         items: the checks, in the order they were run.
         cond_min: smallest ``cond(M) = λmax / λmin`` over the states.
         cond_median: median ``cond(M)``.
         cond_max: largest ``cond(M)`` (``inf`` when some ``M`` is singular).
         n_singular: states where ``M`` is numerically singular (see the module docstring).
+        closed_form: the closed-form model in words ("" when there is none).
     """
 
     robot: str
@@ -146,6 +159,7 @@ class CheckReport:
     cond_median: float
     cond_max: float
     n_singular: int
+    closed_form: str = ""
 
     @property
     def passed(self) -> bool:
@@ -170,9 +184,7 @@ class CheckReport:
 
     def format_table(self) -> str:
         """A plain-text (ASCII) table of the checks, the conditioning of M and the verdict."""
-        model = {"point_mass": "point masses (SPEC 2)", "rods": "uniform rods"}.get(
-            self.analytic_model or "", "none (structural checks only)"
-        )
+        model = self.closed_form or "none (structural checks only)"
         header = ("check", "measured", "tolerance", "result", "note")
         rows = [
             (
@@ -210,7 +222,7 @@ class CheckReport:
 
 
 # -- helpers ------------------------------------------------------------------------------
-def _rel_error(x: np.ndarray, ref: np.ndarray) -> float:
+def rel_error(x: np.ndarray, ref: np.ndarray) -> float:
     """``max_b max|x_b − ref_b| / max(1, max|ref_b|)`` over a batch (first axis)."""
     b = x.shape[0]
     if b == 0:
@@ -221,7 +233,7 @@ def _rel_error(x: np.ndarray, ref: np.ndarray) -> float:
     return float(np.nan if np.isnan(err).any() else err.max())
 
 
-def _item(name: str, value: float, tol: float, note: str, ok: bool = True) -> CheckItem:
+def error_item(name: str, value: float, tol: float, note: str, ok: bool = True) -> CheckItem:
     """An ``error <= tol`` check (NaN fails); ``ok=False`` forces a failure."""
     return CheckItem(name, float(value), tol, "<=", bool(ok and value <= tol), note)
 
@@ -285,18 +297,6 @@ def _mass_matrix_rate(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> np.ndarray
     return num / (12.0 * h[:, None, None])
 
 
-def _tool_placements(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """Homogeneous transforms of the tool frame from Pinocchio, (B, 4, 4)."""
-    model = robot.model
-    data = model.createData()
-    fid = model.getFrameId(robot.tool_frame)
-    out = np.empty((q.shape[0], 4, 4))
-    for b, qb in enumerate(q):
-        pin.framesForwardKinematics(model, data, qb)
-        out[b] = data.oMf[fid].homogeneous
-    return out
-
-
 # -- the check ----------------------------------------------------------------------------
 def cross_check(
     robot: Robot,
@@ -309,8 +309,8 @@ def cross_check(
     """Check a robot's Pinocchio model on seeded random states (see the module docstring).
 
     Args:
-        robot: the robot to check; the bundled thesis arms are also compared with the
-            closed forms of :mod:`arm3dof.analytic` and the DH kinematics.
+        robot: the robot to check; one whose preset has a closed-form model is also
+            compared with it (the thesis arm: :mod:`arm3dof.thesis.crosscheck`).
         n_states: number of random states (at least 1).
         seed: seed of :func:`numpy.random.default_rng`.
         v_max: bound of the random velocities ``v`` and ``w`` [rad/s or m/s].
@@ -353,88 +353,35 @@ def cross_check(
         cond = np.where(lmin > 0, lmax / np.where(lmin > 0, lmin, 1.0), np.inf)
 
     items: list[CheckItem] = []
-    model_name: str | None = None
-    if robot.name in ANALYTIC_MODELS:
-        model_name = "point_mass" if robot.name == "arm3dof" else "rods"
-        p = ANALYTIC_MODELS[robot.name]()
-        items += _analytic_items(robot, dyn, p, q, v, tau, m, c, g, singular)
+    closed = _closed_form(robot, dyn, Sample(q, v, w, tau, m, c, g, singular))
+    if closed is not None:
+        items += closed.items
     items += _structural_items(dyn, q, v, w, m, c, g, lmin / lmax, singular)
     return CheckReport(
         robot=robot.name,
         n_states=n,
         seed=seed,
-        analytic_model=model_name,
+        analytic_model=None if closed is None else closed.model,
         items=tuple(items),
         cond_min=float(np.min(cond)),
         cond_median=float(np.median(cond)),
         cond_max=float(np.max(cond)),
         n_singular=int(singular.sum()),
+        closed_form="" if closed is None else closed.description,
     )
 
 
-def _singular_note(singular: np.ndarray) -> str:
+def _closed_form(robot: Robot, dyn: Dynamics, sample: Sample) -> ClosedFormChecks | None:
+    """The checks of the robot's preset's closed-form hook, or None."""
+    preset = preset_for(robot)
+    hook = preset.checks() if preset is not None else None
+    return None if hook is None else hook(robot, dyn, sample)
+
+
+def singular_note(singular: np.ndarray) -> str:
+    """Words for the numerically singular states left out of a check ("" when none)."""
     k = int(singular.sum())
     return f"{k} numerically singular state(s) left out" if k else ""
-
-
-def _analytic_items(
-    robot: Robot,
-    dyn: Dynamics,
-    p: ArmParams,
-    q: np.ndarray,
-    v: np.ndarray,
-    tau: np.ndarray,
-    m: np.ndarray,
-    c: np.ndarray,
-    g: np.ndarray,
-    singular: np.ndarray,
-) -> list[CheckItem]:
-    """Pinocchio against the closed forms and the DH kinematics of a thesis arm."""
-    rel = "relative error"
-    c_an = analytic.coriolis_matrix(q, v, p)
-    cv = dyn.rnea(q, v, np.zeros_like(v)) - g  # C(q, v) v from RNEA, (B, nv)
-    cv_an = np.einsum("bij,bj->bi", c_an, v)
-    ok = ~singular
-    if ok.any():
-        # Rounding in a = M⁻¹(...) grows with cond(M); measured on the point-mass arm it
-        # stays below 1e-11 up to the singular threshold cond(M) = 1e10.
-        fd_err = _rel_error(
-            dyn.aba(q[ok], v[ok], tau[ok]), analytic.forward_dynamics(q[ok], v[ok], tau[ok], p)
-        )
-    else:
-        fd_err = float("nan")
-    fd_note = "; ".join(filter(None, [f"{rel} [rad/s^2]", _singular_note(singular)]))
-
-    t_pin = _tool_placements(robot, q)  # (B, 4, 4)
-    t_dh = np.array([tool_transform(qb, p) for qb in q])  # (B, 4, 4)
-    pos_err = float(np.abs(t_pin[:, :3, 3] - t_dh[:, :3, 3]).max())
-    rot_err = float(np.abs(t_pin[:, :3, :3] - t_dh[:, :3, :3] @ _R_DH_TO_TOOL).max())
-    return [
-        _item(
-            "M == analytic",
-            _rel_error(m, analytic.mass_matrix(q, p)),
-            TOL_ANALYTIC,
-            f"{rel}, CRBA [kg m^2]",
-        ),
-        _item(
-            "C == analytic",
-            _rel_error(c, c_an),
-            TOL_ANALYTIC,
-            f"{rel}, computeCoriolisMatrix [N m s]",
-        ),
-        _item(
-            "C v == analytic", _rel_error(cv, cv_an), TOL_ANALYTIC, f"{rel}, rnea(q,v,0) - G [N m]"
-        ),
-        _item("G == analytic", _rel_error(g, analytic.gravity(q, p)), TOL_ANALYTIC, f"{rel} [N m]"),
-        _item("ABA == analytic", fd_err, TOL_ANALYTIC, fd_note),
-        _item("tool position == DH", pos_err, TOL_KINEMATICS, "max abs difference [m]"),
-        _item(
-            "tool rotation == DH",
-            rot_err,
-            TOL_KINEMATICS,
-            "max abs difference, R_tool = R_dh Rx(-90 deg)",
-        ),
-    ]
 
 
 def _structural_items(
@@ -452,7 +399,7 @@ def _structural_items(
     n = q.shape[0]
     m_rnea = _mass_matrix_rnea(dyn, q, g)
 
-    note = "; ".join(filter(None, ["min lambda_min/lambda_max", _singular_note(singular)]))
+    note = "; ".join(filter(None, ["min lambda_min/lambda_max", singular_note(singular)]))
     pd_value = float(np.nan if np.isnan(rcond).any() else rcond.min())
     pd_ok = pd_value >= -SINGULAR_RCOND and not singular.all()
 
@@ -465,28 +412,28 @@ def _structural_items(
     cw_rnea = dyn.coriolis_times(q, v, w)
     cw_mat = np.einsum("bij,bj->bi", c, w)
     return [
-        _item(
+        error_item(
             "M symmetric",
-            _rel_error(m_rnea, m_rnea.transpose(0, 2, 1)),
+            rel_error(m_rnea, m_rnea.transpose(0, 2, 1)),
             TOL_IDENTITY,
             "relative error, M from RNEA columns vs its transpose",
         ),
-        _item(
+        error_item(
             "M: CRBA == RNEA",
-            _rel_error(m, m_rnea),
+            rel_error(m, m_rnea),
             TOL_IDENTITY,
             "relative error, CRBA vs rnea(q,0,e_i) - G",
         ),
         CheckItem("M positive definite", pd_value, -SINGULAR_RCOND, ">=", bool(pd_ok), note),
-        _item(
+        error_item(
             "Mdot - 2C skew",
             skew_err,
             TOL_SKEW,
             "max|N + N^T| / max(1, |Mdot|, 2|C|), Mdot by 4th-order FD of CRBA along v",
         ),
-        _item(
+        error_item(
             "C(q,v)w polarisation",
-            _rel_error(cw_rnea, cw_mat),
+            rel_error(cw_rnea, cw_mat),
             TOL_IDENTITY,
             "relative error, [h(v+w) - h(v-w)]/4 vs computeCoriolisMatrix w",
         ),

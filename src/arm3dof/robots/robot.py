@@ -111,6 +111,8 @@ class Robot:
     def is_thesis_arm(self) -> bool:
         """True for a bundled thesis arm (unreduced), which has closed-form dynamics.
 
+        compat: remove when call sites switch to :func:`arm3dof.presets.preset_for` (or,
+        where the thesis's arm itself is meant, :func:`arm3dof.thesis.arm.is_thesis_arm`).
         Decided by the model's content, not the file's path or name: a copy of a bundled
         URDF anywhere counts, a modified copy does not (see :mod:`.fingerprint`).
         """
