@@ -22,12 +22,14 @@ import numpy as np
 import pytest
 
 from arm3dof.cli import main
-from arm3dof.controllers import CONTROLLERS
 from arm3dof.exceptions import ConfigError
+from arm3dof.presets import get_preset
 from arm3dof.report import build_report_html, write_report
 from arm3dof.viz.scene import find_external_references, scene_time_range
 
-THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
+#: The thesis's step figures: controller -> metric -> per joint (its preset).
+THESIS_STEP = {n: c.reported["step"] for n, c in get_preset("thesis").controllers.items()
+               if "step" in c.reported}
 
 #: Decimals of the metrics table columns (run value; the thesis column has the same).
 STEP_DIGITS = {"rise_time": 4, "settling_time": 4, "overshoot": 3, "undershoot": 3}
@@ -214,7 +216,7 @@ def test_every_controller_table_with_the_thesis_values(
             assert len(row) == 1 + 2 * 4 + 3
             for i, (key, digits) in enumerate(STEP_DIGITS.items()):
                 assert matches(row[1 + 2 * i], m["step"][j][key], digits), (name, j, key)
-                assert matches(row[2 + 2 * i], THESIS_STEP[name][j][i], digits), (name, j, key)
+                assert matches(row[2 + 2 * i], THESIS_STEP[name][key][j], digits), (name, j, key)
             for i, (key, digits) in enumerate(EFFORT_DIGITS.items()):
                 assert matches(row[9 + i], m[key][j], digits), (name, j, key)
         assert foot[0] == f"cost J (4.25) = {m['cost']:.4f} with w = {m['w']:.3f}"
@@ -242,11 +244,61 @@ def test_no_thesis_values_for_the_sine_scenario(sine_run: Path) -> None:
 def test_thesis_values_only_for_the_thesis_arms(
     step_run: Path, tmp_path: Path, robot: str, thesis: bool
 ) -> None:
-    run = copy_run(step_run, tmp_path / "run", robot={"name": robot, "thesis_arm": thesis})
+    run = copy_run(step_run, tmp_path / "run",
+                   robot={"name": robot, "preset": "thesis" if thesis else None})
     page = Page(build_report_html(run))
     tables = page.metrics_tables()
     assert len(tables) == 3
     assert all((t[1] == ["run", "thesis"] * 4) is thesis for t in tables)
+
+
+def test_manifest_records_the_preset_and_its_figures(step_run: Path) -> None:
+    """The manifest names the robot's preset and holds each law's reported figures."""
+    manifest = json.loads((step_run / "manifest.json").read_text())
+    assert manifest["robot"]["preset"] == "thesis" and "thesis_arm" not in manifest["robot"]
+    for name, entry in manifest["controllers"].items():
+        assert "thesis_step" not in entry
+        rec = entry["reported"]
+        assert rec["preset"] == "thesis" and rec["scenario"] == "step"
+        assert rec["duration"] == 10.0 and rec["label"] == "thesis"
+        assert rec["metrics"] == {k: list(v) for k, v in THESIS_STEP[name].items()}
+
+
+def _previous_version(manifest: dict[str, Any], thesis_arm: bool) -> dict[str, Any]:
+    """The manifest as the previous version wrote it: robot.thesis_arm, per-controller
+    thesis_step rows (rise, settling, overshoot, undershoot per joint)."""
+    old = json.loads(json.dumps(manifest))
+    robot = old["robot"]
+    del robot["preset"]
+    robot["thesis_arm"] = thesis_arm
+    for entry in old["controllers"].values():
+        rec = entry.pop("reported")
+        m = rec["metrics"]
+        entry["thesis_step"] = [list(row) for row in zip(
+            m["rise_time"], m["settling_time"], m["overshoot"], m["undershoot"], strict=True)]
+    return old
+
+
+@pytest.mark.parametrize("thesis_arm", [True, False])
+def test_previous_manifests_are_read(step_run: Path, tmp_path: Path, thesis_arm: bool) -> None:
+    """A run directory of the previous version (robot.thesis_arm, thesis_step) gives the
+    same metrics tables as the new one (thesis values on the thesis arm only)."""
+    manifest = json.loads((step_run / "manifest.json").read_text())
+    run = copy_run(step_run, tmp_path / "old")
+    (run / "manifest.json").write_text(json.dumps(_previous_version(manifest, thesis_arm)))
+    old_tables = Page(build_report_html(run)).metrics_tables()
+    new = copy_run(step_run, tmp_path / "new",
+                   robot={"preset": "thesis" if thesis_arm else None})
+    assert old_tables == Page(build_report_html(new)).metrics_tables()
+    assert all((t[1] == ["run", "thesis"] * 4) is thesis_arm for t in old_tables)
+
+
+def test_reported_figures_only_on_the_nominal_plant(step_run: Path, tmp_path: Path) -> None:
+    run = copy_run(step_run, tmp_path / "run")
+    manifest = json.loads((run / "manifest.json").read_text())
+    manifest["plant"] = {"payload": 1.0, "mass_scale": 1.0, "friction_scale": 1.0}
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    assert all("thesis" not in t[0] for t in Page(build_report_html(run)).metrics_tables())
 
 
 def test_thesis_values_only_for_the_step_scenario(step_run: Path, tmp_path: Path) -> None:

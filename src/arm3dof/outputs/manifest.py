@@ -5,15 +5,25 @@
 
     {"schema": 2, "kind": "run" | "compare" | "tune" | "sweep",
      "arm3dof": version, "command": [...argv],
-     "robot": {"name", "urdf", "urdf_sha256", "joints", "locked_joints", "thesis_arm"},
+     "robot": {"name", "urdf", "urdf_sha256", "joints", "locked_joints",
+               "preset" (the name of the robot's preset, arm3dof.presets) | null},
      "scenario": {"name", "description" (what was simulated), "adapted", "start",
                   "duration", "h", "substeps", "seed", "table"},
      "plant": {"payload", "mass_scale", "friction_scale"[, "payload_inertia"]} | null,
      "controllers": {name: {"label", "source", "gains", "w", "options",
-                            "thesis_step" (the thesis's figures for the law) | null,
+                            "reported" (figures published for the law) | null,
                             "diverged_at" (s) | null}},
      "options": {...}, "versions": {...},
      "tune": {...} (kind "tune": the tuning configuration)}
+
+``reported`` is written by the study that knows the figures (from the robot's preset,
+:meth:`arm3dof.presets.Preset.reported`): ``{"preset", "label", "scenario", "duration",
+"note", "metrics": {metric: [per joint]}}``. It is data: this module does not decide when
+the figures belong beside a run (the report does, from the manifest).
+
+Manifests of the previous version have ``robot.thesis_arm`` (bool) instead of
+``robot.preset`` and per-controller ``thesis_step`` (rows per joint: rise, settling,
+overshoot, undershoot) instead of ``reported``; :mod:`arm3dof.report` reads both shapes.
 """
 
 from __future__ import annotations
@@ -29,11 +39,11 @@ from ..exceptions import ConfigError
 
 if TYPE_CHECKING:
     from ..controllers.base import Controller
+    from ..presets import Preset
     from ..robots.robot import Robot
     from ..scenarios.resolve import ResolvedScenario
 
-__all__ = ["KINDS", "SCHEMA", "build_manifest", "controller_record", "read_manifest",
-           "thesis_step_applies"]
+__all__ = ["KINDS", "SCHEMA", "build_manifest", "controller_record", "read_manifest"]
 
 #: Version of the manifest layout.
 SCHEMA = 2
@@ -45,10 +55,15 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _robot(robot: Robot) -> dict[str, Any]:
+#: "Not given" (None means: no preset / no reported figures).
+_UNSET: Any = object()
+
+
+def _robot(robot: Robot, preset: Preset | None) -> dict[str, Any]:
     return {"name": robot.name, "urdf": str(robot.urdf_path),
             "urdf_sha256": _sha256(robot.urdf_path), "joints": robot.joint_names,
-            "locked_joints": list(robot.locked_joints), "thesis_arm": robot.is_thesis_arm()}
+            "locked_joints": list(robot.locked_joints),
+            "preset": None if preset is None else preset.name}
 
 
 def _scenario(setup: ResolvedScenario) -> dict[str, Any]:
@@ -59,29 +74,23 @@ def _scenario(setup: ResolvedScenario) -> dict[str, Any]:
 
 
 def controller_record(cls: type[Controller], gains: Mapping[str, Any],
-                      options: Mapping[str, Any],
-                      diverged_at: float | None = None) -> dict[str, Any]:
+                      options: Mapping[str, Any], diverged_at: float | None = None, *,
+                      reported: Mapping[str, Any] | None = _UNSET) -> dict[str, Any]:
     """A controller's entry: label, where its class comes from, gains, w, options, the
-    thesis's step figures for the law (None if the thesis has none; they apply to a run when
-    :func:`thesis_step_applies`), and when its run diverged [s] (None: it did not)."""
-    return {"label": cls.display_name(), "source": cls.source,
-            "gains": {k: [float(x) for x in v] for k, v in gains.items()},
-            "w": cls.cost_weight, "options": dict(options),
-            "thesis_step": (None if cls.thesis_step is None
-                            else [list(row) for row in cls.thesis_step]),
-            "diverged_at": diverged_at}
+    figures published for the law (``reported``: :meth:`arm3dof.presets.Preset.reported`,
+    None if there are none), and when its run diverged [s] (None: it did not).
 
-
-def thesis_step_applies(manifest: Mapping[str, Any]) -> bool:
-    """Whether a manifest's run is the thesis's step (its arm, the ``step`` scenario as
-    written, the nominal plant), so the thesis's Tables 5.3–5.15 belong beside it; the same
-    rule as :attr:`~arm3dof.scenarios.ResolvedScenario.is_thesis_step`."""
-    from ..scenarios.resolve import THESIS_STEP_SCENARIO
-
-    robot, sc = manifest.get("robot"), manifest.get("scenario")
-    return (isinstance(robot, Mapping) and robot.get("thesis_arm") is True
-            and isinstance(sc, Mapping) and sc.get("name") == THESIS_STEP_SCENARIO
-            and not sc.get("adapted") and manifest.get("plant") is None)
+    compat: remove the default when call sites switch — without ``reported`` the entry has
+    no such key and :func:`build_manifest` fills it from the robot's preset.
+    """
+    out: dict[str, Any] = {
+        "label": cls.display_name(), "source": cls.source,
+        "gains": {k: [float(x) for x in v] for k, v in gains.items()},
+        "w": cls.cost_weight, "options": dict(options)}
+    if reported is not _UNSET:
+        out["reported"] = None if reported is None else dict(reported)
+    out["diverged_at"] = diverged_at
+    return out
 
 
 def _versions() -> dict[str, str]:
@@ -96,17 +105,33 @@ def _versions() -> dict[str, str]:
 def build_manifest(kind: str, setup: ResolvedScenario,
                    controllers: Mapping[str, Mapping[str, Any]], *,
                    options: Mapping[str, Any] | None = None, command: Sequence[str] = (),
-                   extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The manifest of a run (see the module docstring); ``extra`` adds top-level keys."""
+                   extra: Mapping[str, Any] | None = None,
+                   preset: Preset | None = _UNSET) -> dict[str, Any]:
+    """The manifest of a run (see the module docstring); ``extra`` adds top-level keys.
+
+    ``preset``: the robot's preset (None: it has none); by default
+    :func:`arm3dof.presets.preset_for` of the robot. compat: remove when call sites switch —
+    a controller entry without ``reported`` takes the preset's figures for the scenario.
+    """
     from ..version import __version__
 
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if preset is _UNSET:
+        from ..presets import preset_for
+
+        preset = preset_for(setup.robot)
+    records = {k: dict(v) for k, v in controllers.items()}
+    for name, record in records.items():  # compat: remove when call sites switch
+        if "reported" not in record:
+            figures = None if preset is None else preset.reported(name, setup.scenario.name)
+            record["reported"] = figures
+            record["diverged_at"] = record.pop("diverged_at", None)  # the key order as before
     out: dict[str, Any] = {
         "schema": SCHEMA, "kind": kind, "arm3dof": __version__, "command": list(command),
-        "robot": _robot(setup.robot), "scenario": _scenario(setup),
+        "robot": _robot(setup.robot, preset), "scenario": _scenario(setup),
         "plant": None if setup.plant.is_nominal else setup.plant.as_dict(),
-        "controllers": {k: dict(v) for k, v in controllers.items()},
+        "controllers": records,
         "options": dict(options or {}), "versions": _versions(),
     }
     out.update(extra or {})

@@ -8,9 +8,9 @@ tuning run, ``gains.toml``, ``history.csv`` and ``convergence.png`` — and writ
 * a title and a one-line summary (scenario, robot, controllers);
 * a summary table (cost J per controller) and the metrics table of every controller, one
   row per joint: rise and settling time, overshoot, undershoot, IAE, peak ``|u|``,
-  chattering TV(u) and the cost J (4.25) — with the thesis's step figures (recorded in the
-  manifest from each law's spec) beside them when the run is the thesis's step on its arm
-  (:func:`arm3dof.outputs.manifest.thesis_step_applies`);
+  chattering TV(u) and the cost J (4.25) — with the figures a preset reports for the law
+  (recorded in the manifest, :meth:`arm3dof.presets.Preset.reported`) beside them when the
+  run is their scenario as written, on the nominal plant of the preset's arm;
 * for a tuning run, the tuned gains and the PSO history;
 * the figures, embedded as base64 ``data:`` URIs;
 * the 3-D animation: ``scene.html`` embedded unchanged in an ``<iframe srcdoc="...">``
@@ -35,7 +35,6 @@ Python API (the CLI's ``arm3dof report RUN_DIR`` calls the same)::
 
 from __future__ import annotations
 
-from .metrics_tables import THESIS_DURATION_S as THESIS_DURATION_S
 from .page import REPORT_NAME, build_report_html, write_report
 
 __all__ = ["REPORT_NAME", "build_report_html", "write_report"]

@@ -33,7 +33,7 @@ div.wide { overflow-x: auto; }
 table.metrics { width: 100%; }
 tbody th { background: #f8f9fa; font-weight: 600; text-align: left; }
 td.num { text-align: right; white-space: nowrap; }
-td.thesis, th.thesis { color: #656d76; background: #f8f9fb; font-style: italic; }
+td.reported, th.reported { color: #656d76; background: #f8f9fb; font-style: italic; }
 tfoot td { background: #fbfbfc; }
 table.config td { font-family: ui-monospace, SFMono-Regular, Menlo, Consolas, monospace;
   font-size: .86em; word-break: break-word; }

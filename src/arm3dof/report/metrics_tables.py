@@ -1,6 +1,6 @@
 """The report's metrics section: the summary table (cost J per controller) and the per-joint
-metrics table of every controller, with the thesis's step figures beside them when they
-apply (:meth:`_RunInfo.thesis_figures`).
+metrics table of every controller, with the figures a preset reports for the law beside
+the run's own where they belong (:meth:`_RunInfo.reported`).
 """
 
 from __future__ import annotations
@@ -13,12 +13,9 @@ from typing import Any
 from .markup import _cell, _g, _item, _num, _unit
 from .rundir import _RunInfo
 
-__all__ = ["THESIS_DURATION_S"]
+__all__: list[str] = []
 
-#: The thesis's step run lasts this long [s].
-THESIS_DURATION_S = 10.0
-
-#: Step figures: metrics key, column label, unit, decimals; these have thesis values.
+#: Step figures: metrics key, column label, unit, decimals; a preset may report these.
 _STEP_COLUMNS: tuple[tuple[str, str, str, int], ...] = (
     ("rise_time", "rise", "s", 4),
     ("settling_time", "settling", "s", 4),
@@ -35,12 +32,12 @@ _EFFORT_COLUMNS: tuple[tuple[str, str, str, int], ...] = (
 
 def _metrics_section(info: _RunInfo, runs: Mapping[str, Mapping[str, Any]]) -> str:
     out = [_summary_table(info, runs)]
-    any_thesis = False
+    first: Mapping[str, Any] | None = None
     for key, m in runs.items():
-        thesis = info.thesis_figures(key)
-        any_thesis |= thesis is not None
+        reported = info.reported(key)
+        first = first or reported
         out.append(f"<h3>{html.escape(info.labels[key])}</h3>")
-        out.append(_controller_table(info, m, thesis))
+        out.append(_controller_table(info, m, reported))
     osc = _oscillation_table(info, runs)
     if osc:
         out.append("<h3>Steady-state oscillation</h3>")
@@ -48,10 +45,14 @@ def _metrics_section(info: _RunInfo, runs: Mapping[str, Mapping[str, Any]]) -> s
     notes = ["— : not defined, e.g. the response did not settle within the 2 % band by the "
              "end of the run. IAE = ∫|e| dt; TV(u) = Σ|Δu| / T, the torque's total variation "
              "per second; J = ∫(Σ|e| + w Σ|u − u(T)|) dt (4.25)."]
-    if any_thesis:
-        note = ("Italic columns: the thesis's values (Tables 5.3–5.15) for the step from "
-                "[5, 1, 1] rad to [6, 2, 3] rad over 10 s with the thesis's gains.")
-        if info.duration is not None and info.duration < THESIS_DURATION_S:
+    if first is not None:
+        words = first.get("note")
+        label = first.get("label")
+        note = ("Italic columns: " + (words if isinstance(words, str) and words else
+                                      f"the values {label} reports") + ".")
+        duration = first.get("duration")
+        if (info.duration is not None and isinstance(duration, int | float)
+                and info.duration < duration):
             note += (f" This run lasts {_g(info.duration)} s only: a settling time "
                      "beyond it cannot be measured.")
         notes.append(note)
@@ -78,17 +79,19 @@ def _summary_table(info: _RunInfo, runs: Mapping[str, Mapping[str, Any]]) -> str
 
 
 def _controller_table(info: _RunInfo, m: Mapping[str, Any],
-                      thesis: list[list[float]] | None) -> str:
+                      reported: Mapping[str, Any] | None) -> str:
     steps = m.get("step") or []
     names = m.get("joint_names") or info.joints
     n = max(len(steps), len(names) if isinstance(names, list) else 0)
-    ref = thesis
-    if ref is not None:
+    metrics = None if reported is None else reported.get("metrics")
+    ref = metrics if isinstance(metrics, Mapping) else None
+    if ref is not None and reported is not None:
+        heading = html.escape(str(reported.get("label") or "reported"))
         top = "".join(f'<th colspan="2">{_unit(label, unit)}</th>'
                       for _, label, unit, _ in _STEP_COLUMNS)
         top += "".join(f'<th rowspan="2">{_unit(label, unit)}</th>'
                        for _, label, unit, _ in _EFFORT_COLUMNS)
-        sub = '<th>run</th><th class="thesis">thesis</th>' * len(_STEP_COLUMNS)
+        sub = f'<th>run</th><th class="reported">{heading}</th>' * len(_STEP_COLUMNS)
         head = f'<tr><th rowspan="2">joint</th>{top}</tr><tr>{sub}</tr>'
     else:
         head = "<tr><th>joint</th>" + "".join(
@@ -103,8 +106,7 @@ def _controller_table(info: _RunInfo, m: Mapping[str, Any],
         for i, (key, _, _, digits) in enumerate(_STEP_COLUMNS):
             cells.append(_cell(step.get(key), digits))
             if ref is not None:
-                value = ref[j][i] if j < len(ref) else None
-                cells.append(_cell(value, digits, "num thesis"))
+                cells.append(_cell(_item(ref.get(key), j), digits, "num reported"))
         for key, _, _, digits in _EFFORT_COLUMNS:
             cells.append(_cell(_item(m.get(key), j), digits))
         rows.append("<tr>" + "".join(cells) + "</tr>")

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ConfigError
-from ..outputs.manifest import thesis_step_applies
 from .markup import _g
 
 __all__: list[str] = []
@@ -26,6 +25,12 @@ logger = logging.getLogger(__package__)
 
 #: Keys of a tuning run's metrics.json and how they are labelled.
 _TUNE_LABELS = {"tuned": "tuned gains", "thesis_gains": "thesis gains"}
+
+#: A manifest of the previous version (``robot.thesis_arm``, per-controller ``thesis_step``
+#: rows): the preset its figures came from, the scenario they belong to, and the metrics of
+#: a row's columns, in order.
+_LEGACY_PRESET, _LEGACY_SCENARIO = "thesis", "step"
+_LEGACY_COLUMNS = ("rise_time", "settling_time", "overshoot", "undershoot")
 
 
 #: Largest JSON file of a run directory read [bytes] (a manifest is a few kB).
@@ -158,8 +163,8 @@ def _check_metrics(path: Path, metrics: Any) -> dict[str, dict[str, Any]]:
 
 class _RunInfo:
     """What the report needs from a manifest (:mod:`arm3dof.outputs.manifest`): robot,
-    scenario, controllers (labels, the thesis's figures), and a tuning run's configuration.
-    Read defensively: a field of another type is treated as missing."""
+    scenario, controllers (labels, the figures reported for them), and a tuning run's
+    configuration. Read defensively: a field of another type is treated as missing."""
 
     def __init__(self, manifest: Any, runs: Mapping[str, Mapping[str, Any]]) -> None:
         m = manifest if isinstance(manifest, Mapping) else {}
@@ -183,7 +188,11 @@ class _RunInfo:
         self.config: Mapping[str, Any] = config
         self.controllers = {str(k): _mapping(v)
                             for k, v in _mapping(m.get("controllers")).items()}
-        self.thesis = thesis_step_applies(m)
+        self.preset = robot.get("preset")
+        self.legacy = "preset" not in robot and robot.get("thesis_arm") is True
+        # reported figures belong to a run of their scenario as written (not its any-arm
+        # version) on the nominal plant of their preset's arm
+        self.as_written = not scenario.get("adapted") and m.get("plant") is None
         self.labels = {k: self._label(k) for k in runs}
 
     def _controller_label(self, name: str) -> str:
@@ -196,16 +205,35 @@ class _RunInfo:
             return f"{ctrl} · {_TUNE_LABELS[key]}"
         return self._controller_label(key)
 
-    def thesis_figures(self, key: str) -> list[list[float]] | None:
-        """The thesis's step figures (per joint: rise, settling, overshoot, undershoot)
-        that belong beside run ``key``, if any."""
-        if not self.thesis:
+    def reported(self, key: str) -> Mapping[str, Any] | None:
+        """The figures reported for run ``key`` (a :meth:`arm3dof.presets.Preset.reported`
+        record: ``label``, ``note``, ``duration``, ``metrics``: metric -> per joint) when
+        they belong beside it, else None."""
+        if not self.as_written:
             return None
-        name = self.controller if self.tune else key
-        rows = self.controllers.get(name, {}).get("thesis_step")
-        if not (isinstance(rows, list) and all(isinstance(r, list) for r in rows)):
+        entry = self.controllers.get(self.controller if self.tune else key, {})
+        record = entry.get("reported")
+        if isinstance(record, Mapping):
+            ok = (record.get("preset") == self.preset and self.preset is not None
+                  and record.get("scenario") == self.scenario
+                  and isinstance(record.get("metrics"), Mapping))
+            return record if ok else None
+        return self._legacy(entry.get("thesis_step"))
+
+    def _legacy(self, rows: Any) -> Mapping[str, Any] | None:
+        """The reported record of a previous version's per-controller rows, or None."""
+        if not (self.legacy and self.scenario == _LEGACY_SCENARIO and isinstance(rows, list)
+                and all(isinstance(r, list) for r in rows)):
             return None
-        return rows
+        from ..presets import get_preset
+
+        preset = get_preset(_LEGACY_PRESET)
+        sc = preset.scenarios.get(_LEGACY_SCENARIO)
+        metrics = {k: [_item_or_none(r, i) for r in rows]
+                   for i, k in enumerate(_LEGACY_COLUMNS)}
+        return {"preset": preset.name, "label": preset.label, "scenario": self.scenario,
+                "duration": None if sc is None else sc.duration,
+                "note": "" if sc is None else sc.note, "metrics": metrics}
 
     def summary(self) -> str:
         parts = []
@@ -232,6 +260,10 @@ class _RunInfo:
                 sim += f" at h = {_g(self.h)} s"
             parts.append(sim)
         return " · ".join(parts) + "."
+
+
+def _item_or_none(row: list[Any], i: int) -> Any:
+    return row[i] if i < len(row) else None
 
 
 def _mapping(x: Any) -> Mapping[str, Any]:
