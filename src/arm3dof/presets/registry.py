@@ -11,14 +11,15 @@ A preset is named by a *spec*:
 * the path of a preset TOML file (:func:`~arm3dof.presets.preset.load_preset`).
 
 :func:`preset_for` asks every registered preset, built-ins first and then the installed
-ones by name, whether a robot is its arm, and gives the first that says yes.
+ones by name, whether a robot is its arm, and gives the first that says yes. The installed
+entry points are read once per process (reading them costs about 10 ms).
 """
 
 from __future__ import annotations
 
 import importlib
 import os
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,16 +39,27 @@ ENTRY_POINT_GROUP = "arm3dof.presets"
 
 #: Loaded presets: spec -> preset.
 _loaded: dict[str, Preset] = {}
+#: The installed presets' entry points by name (read on first use), or None.
+_installed: dict[str, EntryPoint] | None = None
+
+
+def _entry_points() -> dict[str, EntryPoint]:
+    global _installed
+    if _installed is None:
+        found: dict[str, EntryPoint] = {}
+        for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+            if ep.name in BUILTIN_PRESETS:
+                raise ConfigError(f"the preset plug-in {ep.name!r} ({ep.value}) takes the "
+                                  "name of a built-in preset; give it another name")
+            found.setdefault(ep.name, ep)
+        _installed = found
+    return _installed
 
 
 def available_presets() -> dict[str, str]:
     """Registered presets: name -> where they come from (built-ins, then entry points)."""
     out = dict(BUILTIN_PRESETS)
-    for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-        if ep.name in out:
-            raise ConfigError(f"the preset plug-in {ep.name!r} ({ep.value}) takes the name "
-                              f"of the preset {out[ep.name]}; give it another name")
-        out[ep.name] = f"entry point {ep.value}"
+    out.update({name: f"entry point {ep.value}" for name, ep in _entry_points().items()})
     return out
 
 
@@ -75,9 +87,11 @@ def get_preset(spec: str | Path) -> Preset:
 
 def preset_for(robot: Robot) -> Preset | None:
     """The first registered preset whose arm ``robot`` is, or None (no published figures)."""
-    for name in available_presets():
-        preset = get_preset(name)
-        if preset.matches(robot):
+    for name in BUILTIN_PRESETS:
+        if (preset := get_preset(name)).matches(robot):
+            return preset
+    for name in _entry_points():
+        if (preset := get_preset(name)).matches(robot):
             return preset
     return None
 
@@ -91,16 +105,16 @@ def _attribute(spec: str, name: str) -> object:
 
 
 def _entry_point(name: str) -> Preset:
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name == name:
-            try:
-                obj = ep.load()
-            except Exception as exc:  # noqa: BLE001 - a broken plug-in: one line
-                raise ConfigError(f"the preset plug-in {name!r} ({ep.value}) failed to "
-                                  f"load: {exc}") from None
-            if isinstance(obj, str | os.PathLike):
-                obj = load_preset(Path(obj))
-            return _check(obj, name)
+    ep = _entry_points().get(name)
+    if ep is not None:
+        try:
+            obj = ep.load()
+        except Exception as exc:  # noqa: BLE001 - a broken plug-in: one line
+            raise ConfigError(f"the preset plug-in {name!r} ({ep.value}) failed to load: "
+                              f"{exc}") from None
+        if isinstance(obj, str | os.PathLike):
+            obj = load_preset(Path(obj))
+        return _check(obj, name)
     raise UnknownName("preset (or 'module:ATTRIBUTE', or a preset TOML file)", name,
                       available_presets())
 

@@ -103,7 +103,7 @@ def _controller_table(info: _RunInfo, m: Mapping[str, Any],
         step = step if isinstance(step, Mapping) else {}
         name = _item(names, j)
         cells = [f"<th>{html.escape(str(name) if name is not None else f'joint {j + 1}')}</th>"]
-        for i, (key, _, _, digits) in enumerate(_STEP_COLUMNS):
+        for key, _, _, digits in _STEP_COLUMNS:
             cells.append(_cell(step.get(key), digits))
             if ref is not None:
                 cells.append(_cell(_item(ref.get(key), j), digits, "num reported"))
