@@ -46,6 +46,7 @@ def test_thesis_arms_pass(thesis_arm):
         if it.relation == "<=":
             assert 0.0 <= it.value <= it.tolerance, it
     assert report.item("M == analytic").value < 1e-13
+    assert report.closed_form in report.format_table() and report.closed_form
     assert report.item("Mdot - 2C skew").value < 1e-9
     assert 1.0 <= report.cond_min <= report.cond_median <= report.cond_max < 1e6
 
@@ -58,6 +59,16 @@ def test_robot_without_closed_form(name):
     assert report.passed, report.format_table()
     assert report.analytic_model is None
     assert [it.name for it in report.items] == STRUCTURAL_ITEMS
+
+
+def test_reduced_thesis_arm_gets_the_structural_checks():
+    """A thesis arm with a joint locked is another model: no closed form (its preset does not
+    match a reduced model; the closed forms were once applied to it and crashed)."""
+    report = cross_check(load_robot("arm3dof", lock_joints=["joint3"]), n_states=50)
+    assert report.passed, report.format_table()
+    assert report.analytic_model is None and report.closed_form == ""
+    assert [it.name for it in report.items] == STRUCTURAL_ITEMS
+    assert "analytic model: none (structural checks only)" in report.format_table()
 
 
 def test_mismatched_model_fails():

@@ -94,6 +94,7 @@ def test_thesis_preset_file_and_registry_agree():
     assert get_preset("thesis") is PRESET
     assert load_preset(PRESET_FILE) == PRESET
     assert PRESET.scenarios["step"].duration == 10.0
+    assert PRESET.reports("step") and not PRESET.reports("sine")
     assert "Tables 5.3–5.15" in PRESET.scenarios["step"].note
     rec = PRESET.reported("stsmc", "step")
     assert rec is not None and rec["metrics"]["undershoot"] == [0.0, 0.3758, 0.0]

@@ -128,6 +128,11 @@ class Preset:
         """The closed-form cross-check hook, or None."""
         return _hook(self.checks_hook) if self.checks_hook else None
 
+    def reports(self, scenario: str) -> bool:
+        """Whether the preset reports figures for ``scenario`` (a run of it as written, on
+        the nominal plant of the preset's arm, is the run they describe)."""
+        return scenario in self.scenarios
+
     def controller(self, name: str) -> ControllerPreset | None:
         """What the preset holds for controller ``name``, or None."""
         return self.controllers.get(name)
