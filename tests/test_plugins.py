@@ -46,7 +46,7 @@ def test_pd_gravity_runs_in_run_and_compare(tmp_path):
     manifest = json.loads((tmp_path / "r" / "manifest.json").read_text())
     entry = manifest["controllers"]["pd_gravity"]
     assert entry["source"] == f"{EXAMPLE.resolve()}:PDGravity"
-    assert set(entry["gains"]) == {"kp", "kd"} and entry["thesis_step"] is None
+    assert set(entry["gains"]) == {"kp", "kd"} and entry["reported"] is None
     code, out, err = cli(["compare", "step", "--controllers", f"stsmc,{SPEC}",
                           "--out", str(tmp_path / "c"), *SHORT])
     assert code == 0, err
