@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from ..controllers import CONTROLLERS, get_controller
-from ..model.mismatch import PlantChange
 from ..outputs.rundir import claim_out_dir
 from ..studies import tuning
 from .common import (
@@ -65,19 +64,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     scenario = load_scenario_from(args, args.scenario)
     cls = get_controller(args.controller)
     warn_unused_options(args, [cls])
-    plants: tuple[PlantChange, ...] = ()
-    if args.robust:
-        from ..model.batch import check_plants
-        from ..studies.sweep import draw_samples
-
-        # bounded before the plants are drawn (--samples 1e20 drew until memory ran out)
-        check_plants(args.swarm * args.samples, f"a robust swarm of {args.swarm} particles "
-                     f"× {args.samples} plants (--samples)")
-        plants = tuple(s.change for s in draw_samples(args.seed, 0, args.samples))
+    # robust plants are drawn by plan_tuning once the work is bounded (one check)
     plan = tuning.plan_tuning(
         robot, scenario, cls, swarm=args.swarm, iters=args.iters, seed=args.seed,
         bounds=args.bounds, w=args.w, threads=args.threads, backend=args.backend,
-        plants=plants, statistic=args.statistic, plant=plant_overrides(args),
+        samples=args.samples if args.robust else 0, statistic=args.statistic,
+        plant=plant_overrides(args),
         objectives=args.objectives, certified=args.certified, **controller_options(args))
     if args.resume is not None:
         tuning.check_resume(plan, Path(args.resume))
@@ -101,6 +93,7 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     print(f"swarm {cfg.swarm}, {cfg.iters} iterations, seed {cfg.seed}, w = {cfg.w:g}: "
           f"{plan.evaluations} simulations ({BACKENDS[plan.backend]}) -> {out}/",
           file=sys.stderr)
+    plan.prepare()  # the native loop's compile (once per machine) before the first estimate
     bar = Progress(cfg.iters)
     try:
         run = tuning.run_tuning(plan, out, resume=args.resume is not None,
@@ -137,7 +130,7 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     for g, v in result.gains.items():
         print(f"  {g:<4} = [{', '.join(f'{x:.4f}' for x in v)}]")
     if run.on_bounds:
-        where = ", ".join(f"{g}[{j + 1}] on its {side} bound" for g, j, side in run.on_bounds)
+        where = ", ".join(tuning.bound_words(plan, run.on_bounds))
         print(f"arm3dof: warning: the gains written sit on the search box: {where}; the optimum "
               "may lie outside it (widen it with --bounds FILE)", file=sys.stderr)
     print("\ntuned:")
@@ -145,11 +138,21 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     if run.thesis is not None:
         print("\nwith the thesis's gains:")
         print(metrics_table(run.thesis))
+    elif run.defaults is not None:
+        j = tuning.default_cost(run.defaults, cls.name, cfg.w)
+        print(f"\nwith the default gains (no published preset for {cls.name} on "
+              f"{sc.robot.name}):")
+        print(metrics_table(run.defaults))
+        print(f"default gains: J = {j:.6g} (w = {cfg.w:g}"
+              + (", on the scenario's plant" if args.robust else "")
+              + f"), tuned: {best}")
     print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {sc.scenario.name} --controller "
           f"{cls.source} --gains {out / 'gains.toml'}), " + ", ".join(run.files[1:]))
     if not (args.plots or args.report):
-        print("  (--plots also draws the convergence and the tuned response over the thesis "
-              "gains')")
+        over = ("the thesis gains'" if run.thesis is not None else "the default gains'"
+                if run.defaults is not None else "")
+        print("  (--plots also draws the convergence" + (
+            f" and the tuned response over {over})" if over else " and the tuned response)"))
     return 0
 
 
@@ -160,10 +163,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     iters = ", ".join(f"{n} {c.iterations}" for n, c in CONTROLLERS.items())
     weights = ", ".join(f"{n} {c.cost_weight:g}" for n, c in CONTROLLERS.items())
     p = sub.add_parser(
-        "tune", help="tune a controller's gains by PSO (pyswarms)",
+        "tune", help="tune a controller's gains by particle swarm optimisation (PSO)",
         description="Minimise the cost J (4.25) of a scenario over a controller's gains with "
                     "particle swarm optimisation; writes gains.toml, history.csv, "
-                    "metrics.json and a checkpoint after every iteration (--resume continues "
+                    "metrics.json and a checkpoint as it goes (--resume continues "
                     "an interrupted run); --plots adds the figures, --report a report.",
         epilog="examples:\n  arm3dof tune stsmc\n  arm3dof tune smc --robot ur5 --swarm 20 "
                "--iters 10\n  arm3dof tune stsmc --robust --samples 8 --statistic 0.9",
@@ -189,7 +192,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")
     p.add_argument("--plots", action="store_true",
                    help="also write convergence.png and the tuned gains' figures over the "
-                        "thesis gains' (positions.png, ...; about 3 s of plotting)")
+                        "thesis gains' (the default gains' off the thesis's presets; "
+                        "positions.png, ...; about 3 s of plotting)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (with the figures of --plots)")
     p.add_argument("--robust", action="store_true",

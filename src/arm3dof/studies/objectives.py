@@ -29,7 +29,7 @@ from ..exceptions import ConfigError
 from ..metrics import chattering, cost_j
 from ..supertwisting import half_turn_ratio
 from .certify import perturbation
-from .pso import Objective
+from .pso import Objective, SwarmRun
 
 __all__ = ["OBJECTIVES", "PENALTY", "StudyObjective"]
 
@@ -64,21 +64,21 @@ class StudyObjective(Objective):
         self.certified = bool(certified)
         self.archive: list[np.ndarray] = []  # rows: gain vector, then the objectives
 
-    def violation(self, res: Any, particles: int) -> np.ndarray:
-        """How far outside the certified region each particle is (0: inside), (P,)."""
-        sc = self.scenario
+    def violation(self, run: SwarmRun, particles: int) -> np.ndarray:
+        """How far outside the certified region each particle of ``run`` (:meth:`run` of
+        ``particles`` gain vectors) is (0: inside), (P,)."""
+        sc, res = self.scenario, run.result
         k = max(1, len(self.plants))
         tau_d = (sc.disturbance.sample(res.t, self.n)
                  if sc.disturbance is not None and sc.disturbance.active else None)
         friction = None if self.plants else self.setup.friction
-        assert self.last_plant is not None  # set by simulate
-        phi, b = perturbation(res, self.last_controller, self.last_plant, friction, tau_d)
+        phi, b = perturbation(res, run.controller, run.plant, friction, tau_d)
         with np.errstate(invalid="ignore"):
             rate = np.abs(np.diff(phi, axis=1)) / sc.h  # (B, T-1, n)
             bound = np.nanmax(rate.reshape(particles, k, -1, self.n), axis=(1, 2))
             b_min = np.nanmin(b.reshape(particles, k, -1, self.n), axis=(1, 2))
         g1, g2 = self.cls.twisting_gains  # type: ignore[misc]
-        gains = self.last_controller.gains
+        gains = run.controller.gains
         k1 = gains[g1].reshape(particles, k, self.n)[:, 0]
         k2 = gains[g2].reshape(particles, k, self.n)[:, 0]
         out = np.zeros(particles)
@@ -105,7 +105,8 @@ class StudyObjective(Objective):
             cost = super().__call__(x)
             self.archive.append(np.column_stack([x, cost]))
             return cost
-        res = self.simulate(x)
+        run = self.run(x)
+        res = run.result
         cost = self.reduce(cost_j(res, self.w), particles)
         values = {"J": cost}
         if "tv" in self.objectives:
@@ -118,5 +119,5 @@ class StudyObjective(Objective):
         self.archive.append(np.column_stack([x, *(values[o] for o in self.objectives)]))
         if not self.certified:
             return cost
-        violation = self.violation(res, particles)
+        violation = self.violation(run, particles)
         return np.where(violation > 0, cost + PENALTY * (1.0 + violation), cost)

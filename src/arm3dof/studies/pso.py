@@ -1,23 +1,20 @@
-"""The PSO engine of gain tuning (section 4.5), with pyswarms: the swarm cost and the loop.
+"""The PSO engine of gain tuning (section 4.5): the swarm cost and the loop.
 
 The whole swarm is one batch of the simulator: every PSO iteration is a single
-:func:`~arm3dof.simulate.simulate` call over ``(n_particles, dims)`` gain vectors, so there is
-no Python loop over particles. A particle whose run diverges gets an infinite cost.
+:func:`~arm3dof.simulate.simulate_cost` (or :func:`~arm3dof.simulate.simulate`) call over
+``(n_particles, dims)`` gain vectors, so there is no Python loop over particles. A particle
+whose run diverges gets an infinite cost.
 
-The swarm is pyswarms' ``GlobalBestPSO`` (star topology, ``nearest`` boundary handling).
-``GlobalBestPSO.optimize`` resets the personal bests on every call, which rules out
-checkpointing between iterations, so :func:`tune` runs the same iteration
-(``compute_pbest``, ``compute_gbest``, ``compute_velocity``, ``compute_position``) on the
-optimiser's own swarm, topology and handlers, one iteration at a time, saving a checkpoint
-after each. pyswarms draws from NumPy's global RNG and reconfigures logging (and writes
-``report.log``) when built: both are contained here — the global RNG is swapped for a seeded
-state during each iteration and restored after, and its ``dictConfig`` call is suppressed.
+The swarm is global-best PSO (star topology, positions outside the box moved to its nearest
+face; :mod:`arm3dof.studies.swarm`, the arithmetic of pyswarms 1.3's ``GlobalBestPSO``), run
+one iteration at a time with checkpoints, on a generator the swarm owns: NumPy's
+global RNG and the process's logging are never touched.
 
-Bounds and iterations come from the controller's spec (SPEC §4, Tables 5.1, 5.6, 5.11 for
-the thesis's laws; :func:`arm3dof.controllers.gains.tuning_bounds`); the swarm is 50. The
-PSO coefficients are ``c1 = c2 = 1.49``, ``w = 0.72`` (MATLAB ``particleswarm``'s
-self/social weights with a fixed inertia). :mod:`arm3dof.studies.tuning` runs a whole tuning
-study on top of this and writes its directory.
+Bounds and iterations come from the controller (Tables 5.1, 5.6, 5.11 of the thesis for its
+laws on its arm; :func:`arm3dof.controllers.gains.tuning_bounds`); the swarm is 50. The PSO
+coefficients are ``c1 = c2 = 1.49``, ``w = 0.72`` (MATLAB ``particleswarm``'s self/social
+weights with a fixed inertia). :mod:`arm3dof.studies.tuning` runs a whole tuning study on
+top of this and writes its directory.
 """
 
 from __future__ import annotations
@@ -27,11 +24,10 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -44,10 +40,20 @@ from ..outputs.atomic import atomic_write_bytes
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate, simulate_cost
+from .checkpoint import (  # noqa: F401 - _arrays_checksum: the checkpoint's, re-exported
+    _arrays_checksum,
+    checkpoint_bytes,
+    load_checkpoint,
+    problem,
+    problem_identity,
+)
+from .swarm import initial_swarm, restored_swarm
 
 __all__ = [
+    "CHECKPOINT_EVERY",
     "PSO_OPTIONS",
     "Objective",
+    "SwarmRun",
     "TuneConfig",
     "TuneResult",
     "load_checkpoint",
@@ -57,8 +63,22 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: Seconds between two checkpoints written during a run (each is fsynced: one per
+#: iteration was a third of a short run's time on a busy disk); the last iteration and the
+#: last complete one before an interruption are always written.
+CHECKPOINT_EVERY = 1.0
+
 #: PSO coefficients (cognitive c1, social c2, inertia w).
 PSO_OPTIONS: dict[str, float] = {"c1": 1.49, "c2": 1.49, "w": 0.72}
+
+
+class SwarmRun(NamedTuple):
+    """One simulated batch of particles: the controller (its gains ``(B, n)`` per name),
+    the plant it ran on and the result, ``B = P × K`` runs (particle-major)."""
+
+    controller: Controller
+    plant: Any
+    result: Any
 
 
 class Objective:
@@ -82,6 +102,8 @@ class Objective:
             particle that diverges on any plant costs inf.
         controller_options: law, switching, eps, torque_limit, anti_windup (each law keeps
             those it takes).
+
+    :attr:`evaluations` counts the closed-loop runs simulated, once each.
     """
 
     def __init__(
@@ -92,29 +114,29 @@ class Objective:
     ) -> None:
         self.cls = controller if isinstance(controller, type) else get_controller(controller)
         self.setup = resolve_scenario(robot, scenario)
-        self.dyn = Dynamics(robot, threads=threads or 1)
-        plant_model = self.setup.plant_model
-        self.plant = (self.dyn if plant_model is None
-                      else Dynamics(plant_model, threads=threads or 1))
-        self.scenario = self.setup.scenario
         self.w = float(self.cls.cost_weight if w is None else w)
         if not (math.isfinite(self.w) and self.w >= 0):
             raise ConfigError(f"the torque weight w must be a finite number >= 0, got {w}")
-        self.n = robot.nv
-        # the thesis's PSO vector shares PID's gains; any other arm gets per-joint gains
-        self.per_joint = not robot.is_thesis_arm()
-        self.wrap = robot.wrap_mask()
-        self.options = options_for(self.cls, robot, controller_options)
-        self.backend = backend
-        self.threads = threads
-        self.evaluations = 0
-        self.robot = robot
-        self.plants = list(plants) if plants else []
         if not (statistic == "mean" or (isinstance(statistic, int | float)
                                         and not isinstance(statistic, bool)
                                         and 0.0 <= float(statistic) <= 1.0)):
             raise ConfigError(f"statistic must be 'mean' or a quantile in [0, 1], got "
                               f"{statistic!r}")
+        self.options = options_for(self.cls, robot, controller_options)
+        self.dyn = Dynamics(robot, threads=threads or 1)
+        plant_model = self.setup.plant_model
+        self.plant = (self.dyn if plant_model is None
+                      else Dynamics(plant_model, threads=threads or 1))
+        self.scenario = self.setup.scenario
+        self.n = robot.nv
+        # the thesis's PSO vector shares PID's gains; any other arm gets per-joint gains
+        self.per_joint = not robot.is_thesis_arm()
+        self.wrap = robot.wrap_mask()
+        self.backend = backend
+        self.threads = threads
+        self.evaluations = 0
+        self.robot = robot
+        self.plants = list(plants) if plants else []
         self.statistic = statistic
         self._batches: dict[int, Any] = {}
 
@@ -132,27 +154,32 @@ class Objective:
     def _batch(self, x: np.ndarray) -> tuple[Controller, Any, dict[str, Any]]:
         """The controller of the particles ``x`` (P, p) (each on every plant if robust), the
         plant and the simulator's arguments."""
-        x = np.atleast_2d(np.asarray(x, dtype=float))
         k = len(self.plants)
         rows = np.repeat(x, k, axis=0) if k else x
         gains = self.cls.gains_from_vector(rows, self.n, self.per_joint)
         ctrl = self.cls(self.dyn, gains, **self.options)
         sc = self.scenario
         plant = self._plant_batch(x.shape[0]) if k else self.plant
-        self.last_controller, self.last_plant = ctrl, plant
-        self.evaluations += int(rows.shape[0])
         kwargs = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps,
                       friction=None if k else self.setup.friction, disturbance=sc.disturbance,
                       backend=self.backend, wrap=self.wrap, threads=self.threads)
         return ctrl, plant, kwargs
 
+    def _simulate(self, ctrl: Controller, plant: Any, kwargs: dict[str, Any]) -> SwarmRun:
+        sc = self.scenario
+        res = simulate(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
+                       on_divergence="mark", scenario=sc.name, actuator=sc.actuator,
+                       sensor=sc.sensor, **kwargs)
+        self.evaluations += ctrl.batch
+        return SwarmRun(ctrl, plant, res)
+
+    def run(self, x: np.ndarray) -> SwarmRun:
+        """Simulate the particles ``x`` (P, p) (each on every plant if robust), recorded."""
+        return self._simulate(*self._batch(np.atleast_2d(np.asarray(x, dtype=float))))
+
     def simulate(self, x: np.ndarray):
         """Simulate the particles ``x`` (P, p) (each on every plant if robust); the result."""
-        ctrl, plant, kwargs = self._batch(x)
-        sc = self.scenario
-        return simulate(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
-                        on_divergence="mark", scenario=sc.name, actuator=sc.actuator,
-                        sensor=sc.sensor, **kwargs)
+        return self.run(x).result
 
     def reduce(self, values: np.ndarray, particles: int) -> np.ndarray:
         """Per particle, the ``statistic`` of a per-run value over its ``K`` plants (the
@@ -170,17 +197,37 @@ class Objective:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """J of every particle: from the native loop's costs when it can take the problem
-        (nothing recorded), else from :meth:`simulate`'s trajectories."""
+        (nothing recorded), else from the recorded trajectories of the same batch."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
+        ctrl, plant, kwargs = self._batch(x)
         sc = self.scenario
         if sc.actuator is None and sc.sensor is None:
-            ctrl, plant, kwargs = self._batch(x)
             j = simulate_cost(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
                               w=self.w, **kwargs)
             if j is not None:
+                self.evaluations += ctrl.batch
                 return self.reduce(j, x.shape[0])
-            self.evaluations -= ctrl.batch  # counted again by simulate
-        return self.reduce(cost_j(self.simulate(x), self.w), x.shape[0])
+        return self.reduce(cost_j(self._simulate(ctrl, plant, kwargs).result, self.w),
+                           x.shape[0])
+
+    def prepare(self, x: np.ndarray) -> None:
+        """Load (compiling once per machine, law and arm) the native loop the swarm will run,
+        by one particle ``x`` (p,) over one control period; nothing is counted. A progress
+        estimate started after this does not count the compile."""
+        sc = self.scenario
+        if sc.actuator is not None or sc.sensor is not None:
+            return  # the NumPy path: nothing to load
+        ctrl, plant, kwargs = self._batch(np.atleast_2d(np.asarray(x, dtype=float)))
+        kwargs["duration"] = sc.h
+        simulate_cost(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0, w=self.w,
+                      **kwargs)
+
+    def identity(self) -> dict[str, Any]:
+        """What this objective's costs depend on, as plain JSON values (a resumed run must
+        match it): the robot's model (its URDF's bytes, locked joints, dynamics), the
+        resolved scenario, the plant, the controller (its class's source bytes), options,
+        torque weight, robust plants and statistic, the backend and arm3dof's version."""
+        return problem_identity(self)
 
 
 @dataclass(frozen=True)
@@ -244,110 +291,6 @@ class TuneResult:
     elapsed: float
 
 
-@contextmanager
-def _global_rng(state: dict[str, Any]) -> Iterator[None]:
-    """Run pyswarms with NumPy's global RNG set to ``state``; save it back; restore the user's."""
-    saved = np.random.get_state()
-    np.random.set_state(state["rng"])
-    try:
-        yield
-    finally:
-        state["rng"] = np.random.get_state()
-        np.random.set_state(saved)
-
-
-@contextmanager
-def _contained_pyswarms() -> Iterator[None]:
-    """Keep pyswarms from reconfiguring logging while an optimiser is imported and built.
-
-    Its ``Reporter`` calls ``logging.config.dictConfig`` (which closes every existing
-    handler and adds a stream handler and a ``report.log`` file handler to the root logger);
-    that call is replaced by a no-op for the duration.
-    """
-    import logging.config
-
-    original = logging.config.dictConfig
-    logging.config.dictConfig = lambda *args, **kwargs: None  # type: ignore[assignment]
-    try:
-        yield
-    finally:
-        logging.config.dictConfig = original
-
-
-_CKPT_ARRAYS = ("iteration", "digest", "position", "velocity", "pbest_pos", "pbest_cost",
-                "best_pos", "best_cost", "rng_keys", "rng_pos", "rng_gauss", "rng_cached",
-                "history", "mean_cost")
-
-
-def _arrays_checksum(arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 over the checkpoint's arrays (name, dtype, shape, bytes), in a fixed order."""
-    h = hashlib.sha256()
-    for name in _CKPT_ARRAYS:
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}:{a.dtype.str}:{a.shape}:".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
-def _checkpoint_bytes(opt: Any, it: int, rng: dict[str, Any], history: list[float],
-                      mean_cost: list[float], digest: str) -> bytes:
-    import io
-
-    key = rng["rng"]
-    arrays = {
-        "iteration": np.asarray(it), "digest": np.asarray(digest),
-        "position": np.asarray(opt.swarm.position), "velocity": np.asarray(opt.swarm.velocity),
-        "pbest_pos": np.asarray(opt.swarm.pbest_pos),
-        "pbest_cost": np.asarray(opt.swarm.pbest_cost),
-        "best_pos": np.asarray(opt.swarm.best_pos), "best_cost": np.asarray(opt.swarm.best_cost),
-        "rng_keys": np.asarray(key[1]), "rng_pos": np.asarray(key[2]),
-        "rng_gauss": np.asarray(key[3]), "rng_cached": np.asarray(key[4]),
-        "history": np.asarray(history), "mean_cost": np.asarray(mean_cost),
-    }
-    buf = io.BytesIO()
-    np.savez(buf, **{"checksum": np.asarray(_arrays_checksum(arrays)), **arrays})  # type: ignore[arg-type]
-    return buf.getvalue()
-
-
-def load_checkpoint(path: Path, config: TuneConfig, dims: int) -> dict[str, np.ndarray]:
-    """The arrays of a checkpoint, verified: readable, every array there with its shape,
-    the checksum of the arrays as stored, and the configuration's digest.
-
-    Raises:
-        ConfigError: a missing, truncated, damaged or foreign checkpoint (one line).
-    """
-    where = f"--resume {path.parent}: {path.name}"
-    try:
-        with np.load(path, allow_pickle=False) as ck:
-            missing = [n for n in (*_CKPT_ARRAYS, "checksum") if n not in ck.files]
-            if missing:
-                raise ConfigError(f"{where} lacks {', '.join(missing)} (damaged, or written "
-                                  "by an older arm3dof); start a new run")
-            arrays = {name: np.array(ck[name]) for name in (*_CKPT_ARRAYS, "checksum")}
-    except ConfigError:
-        raise
-    except FileNotFoundError:
-        raise ConfigError(f"--resume {path.parent}: no {path.name} there") from None
-    except Exception as exc:  # noqa: BLE001 - zip, pickle, format errors: all one thing
-        raise ConfigError(f"{where} is not readable ({type(exc).__name__}); start a new "
-                          "run") from None
-    if str(arrays["checksum"]) != _arrays_checksum(arrays):
-        raise ConfigError(f"{where} is damaged (its checksum does not match); start a new "
-                          "run")
-    if str(arrays["digest"]) != config.digest():
-        raise ConfigError(f"--resume {path.parent}: the checkpoint (controller, scenario, "
-                          "swarm, seed, bounds) belongs to a different tuning configuration")
-    it, p = arrays["iteration"], config.swarm
-    shapes = {"position": (p, dims), "velocity": (p, dims), "pbest_pos": (p, dims),
-              "pbest_cost": (p,), "rng_keys": (624,), "history": (int(it),),
-              "mean_cost": (int(it),)}
-    bad = [k for k, shape in shapes.items() if arrays[k].shape != shape]
-    if it.shape != () or not 1 <= int(it) or arrays["best_pos"].size not in (0, dims) or bad:
-        raise ConfigError(f"{where} does not fit this run ({', '.join(bad) or 'iteration'} "
-                          "of another shape); start a new run")
-    return arrays
-
-
 def tune(
     objective: Objective,
     config: TuneConfig,
@@ -355,15 +298,22 @@ def tune(
     checkpoint: Path | None = None,
     resume: bool = False,
     on_iteration: Callable[[int, float], None] | None = None,
+    on_save: Callable[[int], None] | None = None,
 ) -> TuneResult:
-    """Minimise J over the controller's gain vector with pyswarms' GlobalBestPSO.
+    """Minimise J over the controller's gain vector with global-best PSO
+    (:mod:`arm3dof.studies.swarm`).
 
     Args:
         objective: the swarm cost (a batch of simulations per call).
         config: swarm size, iterations, seed, bounds.
-        checkpoint: file saved (atomically) after every iteration, if given.
-        resume: continue from ``checkpoint`` (which must exist and match ``config``).
+        checkpoint: file saved (atomically) after an iteration at most every
+            :data:`CHECKPOINT_EVERY` seconds, after the last one, and when the loop is left
+            by an exception (the last complete iteration), if given.
+        resume: continue from ``checkpoint`` (which must exist and match ``config`` and the
+            objective's problem, :meth:`Objective.identity`).
         on_iteration: called as ``on_iteration(iteration, best_cost)`` after each one.
+        on_save: called as ``on_save(iteration)`` just before a checkpoint of that many
+            iterations is written (what must be saved with it, e.g. a Pareto archive).
 
     A ``KeyboardInterrupt`` during an iteration is re-raised after the checkpoint of the
     last complete iteration is on disk; :func:`tune` can then be called with ``resume``.
@@ -375,92 +325,72 @@ def tune(
     if dims != expected:
         raise ConfigError(f"bounds have {dims} entries; {objective.cls.name} for "
                           f"{objective.n} joints has {expected} gains")
-    gen = np.random.Generator(np.random.PCG64(config.seed))
-    init_pos = lower + (upper - lower) * gen.random((config.swarm, dims))
-    rng: dict[str, Any] = {"rng": np.random.RandomState(config.seed).get_state()}
-    with _contained_pyswarms(), _global_rng(rng):
-        import pyswarms as ps  # importing it, too, configures logging
-        from pyswarms.backend.operators import compute_pbest
-
-        opt = ps.single.GlobalBestPSO(
-            n_particles=config.swarm, dimensions=dims, options=dict(config.options),
-            bounds=(lower, upper), bh_strategy="nearest", init_pos=init_pos,
-        )
-    opt.rep.logger.disabled = True
+    identity = objective.identity()
+    started_on = problem(config, identity)
     history: list[float] = []
     mean_cost: list[float] = []
     start = 0
-    opt.swarm.pbest_cost = np.full(config.swarm, np.inf)
-    opt.swarm.best_cost = np.inf
     if resume:
         if checkpoint is None or not checkpoint.exists():
             raise ConfigError(f"nothing to resume: no checkpoint at {checkpoint}")
-        ck = load_checkpoint(checkpoint, config, dims)
+        ck = load_checkpoint(checkpoint, config, dims, identity)
         start = int(ck["iteration"])
-        for name in ("position", "velocity", "pbest_pos", "pbest_cost", "best_pos"):
-            setattr(opt.swarm, name, np.array(ck[name]))
-        opt.swarm.best_cost = float(ck["best_cost"])
-        rng["rng"] = ("MT19937", np.array(ck["rng_keys"]), int(ck["rng_pos"]),
-                      int(ck["rng_gauss"]), float(ck["rng_cached"]))
+        swarm = restored_swarm(ck)
         history, mean_cost = list(ck["history"]), list(ck["mean_cost"])
         log.info("resuming %s at iteration %d", checkpoint, start)
-    opt.bh.memory = opt.swarm.position
-    opt.vh.memory = opt.swarm.position
+    else:
+        swarm = initial_swarm(config.seed, config.swarm, lower, upper)
+    options = dict(config.options)
     evals0 = objective.evaluations
-    t0 = time.perf_counter()
-    for it in range(start, config.iters):
-        with _global_rng(rng):
-            cost = objective(opt.swarm.position)
-            swarm = opt.swarm
-            swarm.current_cost = cost
-            swarm.pbest_pos, swarm.pbest_cost = compute_pbest(swarm)
-            swarm.best_pos, swarm.best_cost = opt.top.compute_gbest(swarm)
-            if np.size(swarm.best_pos) == 0:  # no finite cost yet: follow the first particle
-                swarm.best_pos = swarm.pbest_pos[int(np.argmin(swarm.pbest_cost))].copy()
-            swarm.velocity = opt.top.compute_velocity(swarm, opt.velocity_clamp, opt.vh,
-                                                      opt.bounds)
-            swarm.position = opt.top.compute_position(swarm, opt.bounds, opt.bh)
-        history.append(float(swarm.best_cost))
-        finite = cost[np.isfinite(cost)]
-        mean_cost.append(float(finite.mean()) if finite.size else float("inf"))
-        if checkpoint is not None:
-            atomic_write_bytes(checkpoint, _checkpoint_bytes(
-                opt, it + 1, rng, history, mean_cost, config.digest()))
-        if on_iteration is not None:
-            on_iteration(it + 1, float(swarm.best_cost))
-    return _result(objective, config, opt, history, mean_cost, evals0, t0)
+    t0 = saved_at = time.perf_counter()
+    pending: tuple[int, bytes] | None = None  # the last complete iteration, not yet on disk
+
+    def save() -> None:
+        nonlocal pending, saved_at
+        if checkpoint is not None and pending is not None:
+            if on_save is not None:
+                on_save(pending[0])
+            atomic_write_bytes(checkpoint, pending[1])
+            pending, saved_at = None, time.perf_counter()
+
+    try:
+        for it in range(start, config.iters):
+            cost = objective(swarm.position)
+            swarm.step(cost, lower, upper, options)
+            history.append(float(swarm.best_cost))
+            finite = cost[np.isfinite(cost)]
+            mean_cost.append(float(finite.mean()) if finite.size else float("inf"))
+            if checkpoint is not None:  # a snapshot in memory; on disk now and then
+                pending = (it + 1, checkpoint_bytes(swarm, it + 1, history, mean_cost,
+                                                    config.digest(), started_on))
+            if on_iteration is not None:
+                on_iteration(it + 1, float(swarm.best_cost))
+            if time.perf_counter() - saved_at >= CHECKPOINT_EVERY:
+                save()
+    finally:
+        save()  # the last iteration, or the last complete one before an exception
+    return _best(objective, config, swarm.pbest_pos, swarm.pbest_cost, history, mean_cost,
+                 objective.evaluations - evals0, time.perf_counter() - t0)
 
 
-def _result(objective: Objective, config: TuneConfig, opt: Any, history: list[float],
-            mean_cost: list[float], evals0: int, t0: float) -> TuneResult:
-    best = int(np.argmin(opt.swarm.pbest_cost))
-    vector = np.array(opt.swarm.pbest_pos[best])
+def _best(objective: Objective, config: TuneConfig, pbest_pos: np.ndarray,
+          pbest_cost: np.ndarray, history: list[float], mean_cost: list[float],
+          evaluations: int, elapsed: float) -> TuneResult:
+    best = int(np.argmin(pbest_cost))
+    vector = np.array(pbest_pos[best])
     gains = objective.cls.gains_from_vector(vector, objective.n, objective.per_joint)
     return TuneResult(
-        config=config,
-        gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
-        vector=vector,
-        cost=float(opt.swarm.pbest_cost[best]),
-        history=tuple(history),
-        mean_cost=tuple(mean_cost),
-        iterations=len(history),
-        complete=len(history) >= config.iters,
-        evaluations=objective.evaluations - evals0,
-        elapsed=time.perf_counter() - t0,
+        config=config, gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
+        vector=vector, cost=float(pbest_cost[best]), history=tuple(history),
+        mean_cost=tuple(mean_cost), iterations=len(history),
+        complete=len(history) >= config.iters, evaluations=evaluations, elapsed=elapsed,
     )
 
 
 def read_checkpoint(checkpoint: Path, objective: Objective, config: TuneConfig) -> TuneResult:
     """The best gains recorded in a checkpoint (e.g. after an interrupted run)."""
     ck = load_checkpoint(checkpoint, config, objective.cls.vector_size(objective.n,
-                                                                        objective.per_joint))
-    pbest_cost, pbest_pos = ck["pbest_cost"], ck["pbest_pos"]
-    history, mean_cost = list(ck["history"]), list(ck["mean_cost"])
-    best = int(np.argmin(pbest_cost))
-    gains = objective.cls.gains_from_vector(pbest_pos[best], objective.n, objective.per_joint)
-    return TuneResult(
-        config=config, gains={k: [float(x) for x in v[0]] for k, v in gains.items()},
-        vector=pbest_pos[best], cost=float(pbest_cost[best]), history=tuple(history),
-        mean_cost=tuple(mean_cost), iterations=len(history),
-        complete=len(history) >= config.iters, evaluations=0, elapsed=0.0,
-    )
+                                                                        objective.per_joint),
+                         objective.identity())
+    return _best(objective, config, ck["pbest_pos"], ck["pbest_cost"], list(ck["history"]),
+                 list(ck["mean_cost"]), 0, 0.0)

@@ -3,7 +3,7 @@ directory that ``--resume`` continues and ``report`` reads.
 
 :func:`plan_tuning` checks everything (controller, bounds, swarm, iterations, weight, robust
 plants) before anything is created; :func:`run_tuning` runs the swarm with a checkpoint
-after every iteration and writes ``gains.toml``, ``history.csv``, ``convergence.png``,
+now and then (and on an interruption) and writes ``gains.toml``, ``history.csv``, ``convergence.png``,
 ``metrics.json`` (the tuned gains' run, and the thesis's gains' beside it where the law
 has a preset on the thesis arm) and ``manifest.json``::
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import logging
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -28,27 +29,27 @@ import numpy as np
 
 from ..controllers import Controller, get_controller
 from ..controllers.gains import gains_toml, tuning_bounds
-from ..exceptions import ConfigError, OutputError
-from ..model.batch import check_plants
+from ..exceptions import Arm3dofError, ConfigError, OutputError
 from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, write_csv
 from ..outputs.lock import locked
 from ..outputs.manifest import build_manifest, controller_record
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
-from ..simulate import check_batch, control_steps
+from ..simulate import control_steps
 from ..tomlfile import read_toml
+from .budget import MAX_EVALUATIONS, MAX_WORK, check_work
 from .experiment import Experiment, run_experiment
 from .objectives import StudyObjective
 from .pareto import Front, pareto_front, plot_front, write_front
 from .pso import TuneConfig, TuneResult, load_checkpoint, read_checkpoint, tune
 
-__all__ = ["MAX_EVALUATIONS", "TuningPlan", "TuningRun", "plan_tuning", "run_tuning"]
+log = logging.getLogger(__name__)
 
-#: Most simulations (swarm × iterations × robust samples) one tuning run may ask for.
-MAX_EVALUATIONS = 10_000_000
-#: Most particles of a swarm: pyswarms' star topology builds a swarm × swarm index array
-#: every iteration (100,000 particles asked for 75 GB); 1,000 take 8 MB.
+__all__ = ["MAX_EVALUATIONS", "MAX_WORK", "TuningPlan", "TuningRun", "plan_tuning",
+           "run_tuning"]
+
+#: Most particles of a swarm (each iteration simulates the whole swarm as one batch).
 MAX_SWARM = 1_000
 
 
@@ -78,13 +79,31 @@ class TuningPlan:
     options: dict[str, Any] = field(default_factory=dict)
     threads: int | None = None
     backend: str = "auto"
+    built: StudyObjective | None = field(default=None, repr=False, compare=False)
 
     @property
     def evaluations(self) -> int:
         """Simulations the run will do."""
         return self.config.swarm * self.config.iters * max(1, len(self.plants))
 
+    @property
+    def work(self) -> int:
+        """Joint-steps the run will integrate (simulations × periods × substeps × joints)."""
+        sc = self.setup.scenario
+        return (self.evaluations * control_steps(sc.duration, sc.h) * sc.substeps
+                * self.setup.robot.nv)
+
+    def prepare(self) -> None:
+        """Load (compiling once per machine, law and arm) the native loop the swarm will run,
+        so that a progress estimate started afterwards does not count the compile."""
+        self.objective().prepare((np.asarray(self.config.lower)
+                                  + np.asarray(self.config.upper)) / 2)
+
     def objective(self) -> StudyObjective:
+        """The swarm cost, built once by :func:`plan_tuning` (a plan made by hand builds a
+        new one on each call)."""
+        if self.built is not None:
+            return self.built
         return StudyObjective(self.setup.robot, self.setup, self.cls, self.config.w,
                               threads=self.threads, backend=self.backend, plants=self.plants,
                               statistic=self.statistic, objectives=self.config.objectives,
@@ -99,12 +118,15 @@ class TuningRun:
         out: its directory. result: the PSO result (best gains, cost, history).
         tuned: the scenario run with the best gains. thesis: with the thesis's gains (the
             law's preset on the thesis arm), or None.
-        on_bounds: ``(gain, joint index, "lower" | "upper")`` of the best gains that sit on
-            a bound of the search box (the optimum may lie outside it).
+        on_bounds: ``(gain, entry index from 0, "lower" | "upper")`` of the best gains that
+            sit on a bound of the search box (the optimum may lie outside it);
+            :func:`bound_words` names them.
         files: names written in ``out``.
         front: with several objectives, the Pareto front (its knee is gains.toml).
         violation: with ``certified``, how far the written gains are outside the certified
             region (0: inside).
+        defaults: off the thesis's preset, the scenario run with the law's default gains
+            (what the tuned J compares with), or None where ``thesis`` is that run.
     """
 
     out: Path
@@ -115,6 +137,7 @@ class TuningRun:
     files: tuple[str, ...]
     front: Front | None = None
     violation: float | None = None
+    defaults: Experiment | None = None
 
 
 def _bounds(spec: Any, cls: type[Controller], setup: ResolvedScenario,
@@ -152,9 +175,15 @@ def plan_tuning(
     plant: PlantChange | dict[str, Any] | None = None,
     objectives: tuple[str, ...] = ("J",),
     certified: bool = False,
+    samples: int = 0,
     **options: Any,
 ) -> TuningPlan:
-    """Check a tuning run (nothing is created or simulated).
+    """Check a tuning run and build its swarm cost once (nothing is created or simulated).
+
+    The work is bounded as a product before anything is drawn or built: simulations
+    (swarm × iterations × plants, :data:`MAX_EVALUATIONS`), joint-steps (× control periods
+    × substeps × joints, :data:`MAX_WORK`), plants and recorded values per batch, and the
+    archive of a Pareto run.
 
     Args:
         robot, scenario: the arm and the scenario (resolved here, with ``plant`` overrides).
@@ -166,6 +195,9 @@ def plan_tuning(
         w: torque weight of J (default: the law's ``cost_weight``).
         plants: robust tuning: sampled plant changes, each particle's cost is the
             ``statistic`` ("mean" or a quantile) of its J over them.
+        samples: robust tuning: draw this many plants (:mod:`arm3dof.studies.sweep`'s
+            distributions, with ``seed``) once the run's work is checked, instead of
+            ``plants``.
         objectives: J and any of ``tv``, ``peak``: a Pareto front of the evaluated points.
         certified: penalise gains outside the certified super-twisting region.
         options: controller options (law, switching, eps, torque_limit, anti_windup).
@@ -193,27 +225,28 @@ def plan_tuning(
         names = ", ".join(f"{g}[{s}]" for g, s in cls.vector_layout(robot.nv, per_joint))
         raise ConfigError(f"bounds have {lower.size} and {upper.size} entries; {cls.name} for "
                           f"{robot.nv} joints has {expected} ({names})")
+    if samples and plants:
+        raise ConfigError("give robust plants or a number of samples to draw, not both")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        raise ConfigError(f"samples must be an integer >= 0, got {samples!r}")
+    k = samples or len(plants)
     config = TuneConfig(
         controller=cls.name,
-        scenario=setup.scenario.name + (f" robust:{len(plants)}:{statistic}" if plants else ""),
+        scenario=setup.scenario.name + (f" robust:{k}:{statistic}" if k else ""),
         swarm=swarm, iters=cls.iterations if iters is None else iters, seed=seed,
         lower=tuple(map(float, lower)), upper=tuple(map(float, upper)),
         w=float(cls.cost_weight if w is None else w), objectives=tuple(objectives),
         certified=bool(certified),
     )
+    check_work(config, setup, k)
+    if samples:  # drawn only once the work is bounded (--samples 1e20 drew until memory ran out)
+        from .sweep.draws import draw_samples
+
+        plants = tuple(s.change for s in draw_samples(seed, 0, samples))
     plan = TuningPlan(setup, cls, config, tuple(plants), statistic, dict(options), threads,
                       backend)
-    if plan.evaluations > MAX_EVALUATIONS:
-        raise ConfigError(f"{plan.evaluations:.3g} simulations (swarm × iterations × "
-                          f"samples) are too many; at most {MAX_EVALUATIONS:.0e}")
-    if plants:
-        check_plants(swarm * len(plants), f"a robust swarm of {swarm} particles × "
-                     f"{len(plants)} plants (--samples)")
-    sc = setup.scenario  # one iteration is one batch: its trajectories must fit
-    check_batch(swarm * max(1, len(plants)), control_steps(sc.duration, sc.h), robot.nv,
-                "particles × plants" if plants else "particles")
-    plan.objective()  # bad options or statistic fail here, before anything is written
-    return plan
+    # bad options or statistic fail here, before anything is written; the run uses this one
+    return dataclasses.replace(plan, built=plan.objective())
 
 
 def _on_bounds(plan: TuningPlan, vector: np.ndarray) -> tuple[tuple[str, int, str], ...]:
@@ -222,8 +255,7 @@ def _on_bounds(plan: TuningPlan, vector: np.ndarray) -> tuple[tuple[str, int, st
     span = np.maximum(upper - lower, 1e-300)
     hits = []
     i = 0
-    for g, size in plan.cls.vector_layout(plan.setup.robot.nv,
-                                          not plan.setup.robot.is_thesis_arm()):
+    for g, size in plan.cls.vector_layout(plan.setup.robot.nv, plan.objective().per_joint):
         for j in range(size):
             if upper[i] > lower[i]:
                 if (vector[i] - lower[i]) <= 1e-6 * span[i]:
@@ -234,18 +266,36 @@ def _on_bounds(plan: TuningPlan, vector: np.ndarray) -> tuple[tuple[str, int, st
     return tuple(hits)
 
 
+def bound_words(plan: TuningPlan, hits: Sequence[tuple[str, int, str]]) -> list[str]:
+    """``TuningRun.on_bounds`` in words: a gain with one entry per joint is named by the
+    joint's name (as the metrics tables name joints), ``kp[joint3]``; a gain shared by the
+    joints by its name alone; any other layout by its entry's index from 0."""
+    robot = plan.setup.robot
+    sizes = dict(plan.cls.vector_layout(robot.nv, plan.objective().per_joint))
+    names = robot.joint_names
+    out = []
+    for g, j, side in hits:
+        size = sizes.get(g, 0)
+        where = (f"{g}[{names[j]}]" if size == robot.nv and j < len(names)
+                 else g if size == 1 else f"{g}[{j}]")
+        out.append(f"{where} on its {side} bound")
+    return out
+
+
 def check_resume(plan: TuningPlan, out: Path) -> None:
-    """Refuse to resume ``out`` unless its checkpoint is whole (its checksum) and matches
-    ``plan``.
+    """Refuse to resume ``out`` unless its checkpoint is whole (its checksum) and was
+    started on the same problem as ``plan``: the configuration and everything the costs
+    depend on (:meth:`~arm3dof.studies.pso.Objective.identity`: the robot's model bytes,
+    scenario, plant, controller, options, arm3dof's version...).
 
     Raises:
         ConfigError: no readable checkpoint there, a damaged one, or one of another
-            configuration.
+            problem (the message names what differs).
     """
     ckpt = out / "checkpoint.npz"
     if not ckpt.is_file():
         raise ConfigError(f"--resume {out}: no checkpoint.npz there")
-    load_checkpoint(ckpt, plan.config, len(plan.config.lower))
+    load_checkpoint(ckpt, plan.config, len(plan.config.lower), plan.objective().identity())
 
 
 def run_tuning(
@@ -297,19 +347,25 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     ckpt = out / "checkpoint.npz"
     archive_path = out / "archive.npy"
     many = len(cfg.objectives) > 1
-    if resume and many and archive_path.is_file():
-        objective.archive = [np.load(archive_path)]
+    objective.archive = ([np.load(archive_path)] if resume and many and archive_path.is_file()
+                         else [])
+
+    complete = [len(objective.archive)]  # archived batches of the complete iterations
 
     def iteration(it: int, best: float) -> None:
-        if many:  # every evaluated point, saved with the checkpoint of its iteration
-            buf = io.BytesIO()
-            np.save(buf, np.vstack(objective.archive))
-            atomic_write_bytes(archive_path, buf.getvalue())
+        complete[0] = len(objective.archive)
         if on_iteration is not None:
             on_iteration(it, best)
 
+    def save(it: int) -> None:
+        if many:  # every evaluated point, saved with the checkpoint of its iteration
+            buf = io.BytesIO()
+            np.save(buf, np.vstack(objective.archive[:complete[0]]))
+            atomic_write_bytes(archive_path, buf.getvalue())
+
     try:
-        result = tune(objective, cfg, checkpoint=ckpt, resume=resume, on_iteration=iteration)
+        result = tune(objective, cfg, checkpoint=ckpt, resume=resume, on_iteration=iteration,
+                      on_save=save)
     except KeyboardInterrupt:
         if ckpt.exists():
             partial = read_checkpoint(ckpt, objective, cfg)
@@ -351,11 +407,13 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
     rows = {"tuned": tuned.metrics[name].as_dict()}
-    thesis = None
+    thesis = defaults = None
     if plan.cls.thesis_gains is not None and plan.setup.robot.is_thesis_arm():
         thesis = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                                 on_divergence="mark", **opts)
         rows["thesis_gains"] = thesis.metrics[name].as_dict()
+    else:  # no preset here: the law's default gains are what the tuned J compares with
+        defaults = _defaults_run(plan, opts)
     atomic_write_json(out / "metrics.json", rows)
     figures: list[str] = []
     if plots:
@@ -365,11 +423,15 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         runs = {f"{label} · tuned": tuned.results[name]}
         if thesis is not None:
             runs[f"{label} · thesis's gains"] = thesis.results[name]
+        elif defaults is not None:
+            runs[f"{label} · default gains"] = defaults.results[name]
         figures = [p.name for p in write_figure_set(runs, out)]
     record = controller_record(plan.cls, result.gains, tuned.options["per_controller"][name])
     tune_info = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(cfg).items()}
     tune_info.update({"statistic": plan.statistic, "robust_samples": len(plan.plants),
-                      "best_cost": result.cost, "iterations_done": result.iterations})
+                      "best_cost": result.cost, "iterations_done": result.iterations,
+                      "default_gains_cost": (None if defaults is None
+                                             else default_cost(defaults, name, cfg.w))})
     atomic_write_json(out / "manifest.json", build_manifest(
         "tune", plan.setup, {name: record},
         options={"threads": plan.threads, "backend": plan.backend}, command=command,
@@ -377,7 +439,7 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     files += figures
     violation = None
     if cfg.certified:
-        best = objective.simulate(np.atleast_2d(result.vector))
+        best = objective.run(np.atleast_2d(result.vector))
         violation = float(objective.violation(best, 1)[0])
     if report:
         from ..report import write_report
@@ -385,7 +447,27 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         write_report(out)
         files.append("report.html")
     return TuningRun(out, result, tuned, thesis, _on_bounds(plan, result.vector),
-                     tuple(files), front, violation)
+                     tuple(files), front, violation, defaults)
+
+
+def default_cost(defaults: Experiment, name: str, w: float) -> float:
+    """J (4.25) with torque weight ``w`` (the tuning's) of the default gains' run, on the
+    scenario's plant: the figure the tuned J compares with (for a robust tuning, whose J is
+    a statistic over sampled plants, a reference only)."""
+    from ..metrics import cost_j
+
+    return float(cost_j(defaults.results[name], w)[0])
+
+
+def _defaults_run(plan: TuningPlan, opts: dict[str, Any]) -> Experiment | None:
+    """The scenario run with the law's default gains, or None where it has none to run (a
+    plug-in whose defaults fail: said once, the tuned gains are written all the same)."""
+    try:
+        return run_experiment(plan.setup.robot, plan.setup, [plan.cls], on_divergence="mark",
+                              **opts)
+    except Arm3dofError as exc:
+        log.warning("no default-gains run to compare with: %s", exc)
+        return None
 
 
 def _write_front(plan: TuningPlan, objective: StudyObjective,
