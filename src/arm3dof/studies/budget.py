@@ -42,6 +42,9 @@ def check_work(config: Any, setup: ResolvedScenario, k: int) -> None:
     runs = config.swarm * config.iters * max(1, k)
     factors = (f"{config.swarm} particles × {config.iters} iterations"
                + (f" × {k} plants" if k else ""))
+    if k:
+        check_plants(config.swarm * k, f"a robust swarm of {config.swarm} particles × {k} "
+                     "plants (--samples)")
     if runs > MAX_EVALUATIONS:
         raise ConfigError(f"{factors} is {runs:.3g} simulations; at most "
                           f"{MAX_EVALUATIONS:.0e}")
@@ -54,9 +57,6 @@ def check_work(config: Any, setup: ResolvedScenario, k: int) -> None:
             f"{work:.3g} joint-steps, about {_duration(hours)} on the native loop; at most "
             f"{MAX_WORK:.0e} (about {MAX_WORK / WORK_RATE / 3600:.0f} h): fewer particles, "
             "iterations or plants, or a shorter run")
-    if k:
-        check_plants(config.swarm * k, f"a robust swarm of {config.swarm} particles × {k} "
-                     "plants (--samples)")
     # one iteration is one batch: its trajectories must fit
     check_batch(config.swarm * max(1, k), steps, n,
                 "particles × plants" if k else "particles")

@@ -55,7 +55,7 @@ def problem_identity(objective: Any) -> dict[str, Any]:
         "scenario": sc.name, "duration": sc.duration, "h": sc.h, "substeps": sc.substeps,
         "scenario seed": sc.seed, "start": list(map(float, setup.q0)),
         "scenario description": setup.describe(), "scenario table": sc.data,
-        "plant": None if setup.plant.is_nominal else setup.plant.as_dict(),
+        "plant": setup.plant.as_dict(),
         "controller": cls.name, "controller source": cls.source,
         "controller code": _file_sha256(source), "options": objective.options,
         "w": objective.w, "statistic": objective.statistic,
@@ -80,13 +80,24 @@ def _arrays_checksum(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables as ``"table.key"`` entries, so a difference names the key."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def _problem(config: Any, identity: dict[str, Any] | None) -> dict[str, Any]:
     """Everything a checkpoint must match: the configuration
     (:class:`~arm3dof.studies.pso.TuneConfig`, not its iteration count) and the objective's
-    :meth:`~arm3dof.studies.pso.Objective.identity`."""
+    :meth:`~arm3dof.studies.pso.Objective.identity`, flat."""
     d = {k: v for k, v in asdict(config).items() if k != "iters"}
     d.update(identity or {})
-    return json.loads(json.dumps(d, sort_keys=True, default=repr))
+    return _flat(json.loads(json.dumps(d, sort_keys=True, default=repr)))
 
 
 def problem(config: Any, identity: dict[str, Any] | None) -> str:
@@ -114,17 +125,28 @@ def checkpoint_bytes(swarm: Swarm, it: int, history: list[float], mean_cost: lis
     return buf.getvalue()
 
 
-def _shown(value: Any) -> str:
-    text = json.dumps(value, sort_keys=True)
-    return text if len(text) <= 40 else text[:37] + "..."
+#: Entries that follow from others (named last: the cause is named first).
+_DERIVED = ("scenario description", "scenario table", "robot model", "start")
+
+
+def _shown(value: Any, other: Any) -> str:
+    """``value`` in a few words; a long text from where it departs from ``other``."""
+    text, then = json.dumps(value, sort_keys=True), json.dumps(other, sort_keys=True)
+    if len(text) <= 40:
+        return text
+    i = next((i for i, (a, b) in enumerate(zip(text, then, strict=False)) if a != b),
+             min(len(text), len(then)))
+    start = max(0, i - 12)
+    return ("..." if start else "") + text[start:start + 36] + "..."
 
 
 def _differences(now: dict[str, Any], then: dict[str, Any]) -> str:
-    """``what (now → in the checkpoint)`` for each entry that differs, at most four."""
-    keys = sorted(set(now) | set(then))
+    """``what (now, in the checkpoint)`` for each entry that differs, at most four, the
+    causes before what follows from them."""
+    keys = sorted(set(now) | set(then), key=lambda k: (k.startswith(_DERIVED), k))
     diff = [k for k in keys if now.get(k) != then.get(k)]
-    words = [f"{k} ({_shown(now.get(k))} now, {_shown(then.get(k))} in the checkpoint)"
-             for k in diff[:4]]
+    words = [f"{k} ({_shown(now.get(k), then.get(k))} now, "
+             f"{_shown(then.get(k), now.get(k))} in the checkpoint)" for k in diff[:4]]
     if len(diff) > 4:
         words.append(f"and {len(diff) - 4} more")
     return "; ".join(words)
@@ -168,9 +190,9 @@ def load_checkpoint(path: Path, config: Any, dims: int,
     if identity is None:  # only the configuration to compare
         then = {k: v for k, v in then.items() if k in now}
     if now != then or str(arrays["digest"]) != config.digest():
-        raise ConfigError(f"--resume {path.parent}: the checkpoint belongs to a different "
-                          f"tuning configuration: {_differences(now, then) or 'its digest'}; "
-                          "resume with the same options, or start a new run")
+        raise ConfigError(f"--resume {path.parent}: the checkpoint "
+                          f"({_differences(now, then) or 'its digest differs'}) belongs to a "
+                          "different tuning configuration")
     it, p = arrays["iteration"], config.swarm
     shapes = {"position": (p, dims), "velocity": (p, dims), "pbest_pos": (p, dims),
               "pbest_cost": (p,), "rng_keys": (624,), "history": (int(it),),

@@ -2,10 +2,11 @@
 directory that ``--resume`` continues and ``report`` reads.
 
 :func:`plan_tuning` checks everything (controller, bounds, swarm, iterations, weight, robust
-plants) before anything is created; :func:`run_tuning` runs the swarm with a checkpoint
-now and then (and on an interruption) and writes ``gains.toml``, ``history.csv``, ``convergence.png``,
-``metrics.json`` (the tuned gains' run, and the thesis's gains' beside it where the law
-has a preset on the thesis arm) and ``manifest.json``::
+plants, the work as a product) before anything is created; :func:`run_tuning` runs the
+swarm with checkpoints (and one on an interruption) and writes ``gains.toml``,
+``history.csv``, ``convergence.png``, ``metrics.json`` (the tuned gains' run, and the
+thesis's gains' beside it where the law has a preset on the thesis arm) and
+``manifest.json``::
 
     from arm3dof import load_robot, load_scenario
     from arm3dof.studies.tuning import plan_tuning, run_tuning
