@@ -137,8 +137,14 @@ def test_off_the_thesis_arm_tune_prints_the_default_gains_j(tmp_path, capfd):
     import json
 
     manifest = json.loads((tmp_path / "u" / "manifest.json").read_text())
-    assert manifest["tune"]["default_gains_cost"] == pytest.approx(float(m.group(1)),
-                                                                   rel=1e-5)
+    j = manifest["tune"]["default_gains_cost"]
+    assert j == pytest.approx(float(m.group(1)), rel=1e-5)
+    from arm3dof.studies.experiment import run_experiment
+
+    ur5 = load_robot("ur5")  # J of the default gains' own run, as `arm3dof run` gives it
+    ref = run_experiment(ur5, load_scenario("step").with_options(duration=0.2), ["pid"],
+                         backend="numpy")
+    assert j == pytest.approx(ref.metrics["pid"].cost, rel=1e-9)
     assert "over the default gains'" in out
 
 

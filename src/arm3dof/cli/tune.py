@@ -138,19 +138,14 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     if run.thesis is not None:
         print("\nwith the thesis's gains:")
         print(metrics_table(run.thesis))
-    elif run.defaults is not None:
-        j = tuning.default_cost(run.defaults, cls.name, cfg.w)
-        print(f"\nwith the default gains (no published preset for {cls.name} on "
-              f"{sc.robot.name}):")
-        print(metrics_table(run.defaults))
-        print(f"default gains: J = {j:.6g} (w = {cfg.w:g}"
-              + (", on the scenario's plant" if args.robust else "")
-              + f"), tuned: {best}")
+    elif run.default_cost is not None:
+        print(f"\ndefault gains: J = {run.default_cost:.6g} (w = {cfg.w:g}), tuned: "
+              f"{best} (no published preset for {cls.name} on {sc.robot.name})")
     print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {sc.scenario.name} --controller "
           f"{cls.source} --gains {out / 'gains.toml'}), " + ", ".join(run.files[1:]))
     if not (args.plots or args.report):
         over = ("the thesis gains'" if run.thesis is not None else "the default gains'"
-                if run.defaults is not None else "")
+                if run.default_cost is not None else "")
         print("  (--plots also draws the convergence" + (
             f" and the tuned response over {over})" if over else " and the tuned response)"))
     return 0

@@ -24,7 +24,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -157,9 +157,12 @@ class Objective:
         k = len(self.plants)
         rows = np.repeat(x, k, axis=0) if k else x
         gains = self.cls.gains_from_vector(rows, self.n, self.per_joint)
-        ctrl = self.cls(self.dyn, gains, **self.options)
+        return self._runs(self.cls(self.dyn, gains, **self.options), x.shape[0])
+
+    def _runs(self, ctrl: Controller, particles: int) -> tuple[Controller, Any, dict[str, Any]]:
+        k = len(self.plants)
         sc = self.scenario
-        plant = self._plant_batch(x.shape[0]) if k else self.plant
+        plant = self._plant_batch(particles) if k else self.plant
         kwargs = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps,
                       friction=None if k else self.setup.friction, disturbance=sc.disturbance,
                       backend=self.backend, wrap=self.wrap, threads=self.threads)
@@ -199,16 +202,29 @@ class Objective:
         """J of every particle: from the native loop's costs when it can take the problem
         (nothing recorded), else from the recorded trajectories of the same batch."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        ctrl, plant, kwargs = self._batch(x)
+        return self._cost(*self._batch(x), x.shape[0])
+
+    def _cost(self, ctrl: Controller, plant: Any, kwargs: dict[str, Any],
+              particles: int) -> np.ndarray:
         sc = self.scenario
         if sc.actuator is None and sc.sensor is None:
             j = simulate_cost(plant, ctrl, sc.reference, self.setup.q0, self.setup.v0,
                               w=self.w, **kwargs)
             if j is not None:
                 self.evaluations += ctrl.batch
-                return self.reduce(j, x.shape[0])
+                return self.reduce(j, particles)
         return self.reduce(cost_j(self._simulate(ctrl, plant, kwargs).result, self.w),
-                           x.shape[0])
+                           particles)
+
+    def cost_of(self, gains: Mapping[str, Sequence[float]]) -> float:
+        """J of one set of gains (name -> per-joint values) as the swarm measures it (on
+        every robust plant, reduced by the statistic; no archive, no penalty): what a tuned
+        J compares with."""
+        rows = max(1, len(self.plants))
+        table = {g: np.tile(np.asarray(v, dtype=float).reshape(1, -1), (rows, 1))
+                 for g, v in gains.items()}
+        ctrl = self.cls(self.dyn, table, **self.options)
+        return float(Objective._cost(self, *self._runs(ctrl, 1), 1)[0])
 
     def prepare(self, x: np.ndarray) -> None:
         """Load (compiling once per machine, law and arm) the native loop the swarm will run,

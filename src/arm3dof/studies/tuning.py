@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..controllers import Controller, get_controller
-from ..controllers.gains import gains_toml, tuning_bounds
+from ..controllers.gains import gains_toml, resolve_gains, tuning_bounds
 from ..exceptions import Arm3dofError, ConfigError, OutputError
 from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, write_csv
@@ -126,8 +126,8 @@ class TuningRun:
         front: with several objectives, the Pareto front (its knee is gains.toml).
         violation: with ``certified``, how far the written gains are outside the certified
             region (0: inside).
-        defaults: off the thesis's preset, the scenario run with the law's default gains
-            (what the tuned J compares with), or None where ``thesis`` is that run.
+        default_cost: off the thesis's preset, J of the law's default gains as the swarm
+            measures it (what the tuned J compares with), or None.
     """
 
     out: Path
@@ -138,7 +138,7 @@ class TuningRun:
     files: tuple[str, ...]
     front: Front | None = None
     violation: float | None = None
-    defaults: Experiment | None = None
+    default_cost: float | None = None
 
 
 def _bounds(spec: Any, cls: type[Controller], setup: ResolvedScenario,
@@ -408,13 +408,17 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
     rows = {"tuned": tuned.metrics[name].as_dict()}
-    thesis = defaults = None
+    thesis = defaults = None  # the reference runs (defaults: only drawn, --plots)
     if plan.cls.thesis_gains is not None and plan.setup.robot.is_thesis_arm():
         thesis = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                                 on_divergence="mark", **opts)
         rows["thesis_gains"] = thesis.metrics[name].as_dict()
-    else:  # no preset here: the law's default gains are what the tuned J compares with
-        defaults = _defaults_run(plan, opts)
+    default_cost = None
+    if thesis is None:  # no preset here: the law's default gains are what J compares with
+        default_cost = _default_cost(plan, objective)
+        if plots and default_cost is not None:
+            defaults = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
+                                      on_divergence="mark", **opts)
     atomic_write_json(out / "metrics.json", rows)
     figures: list[str] = []
     if plots:
@@ -431,8 +435,7 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     tune_info = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(cfg).items()}
     tune_info.update({"statistic": plan.statistic, "robust_samples": len(plan.plants),
                       "best_cost": result.cost, "iterations_done": result.iterations,
-                      "default_gains_cost": (None if defaults is None
-                                             else default_cost(defaults, name, cfg.w))})
+                      "default_gains_cost": default_cost})
     atomic_write_json(out / "manifest.json", build_manifest(
         "tune", plan.setup, {name: record},
         options={"threads": plan.threads, "backend": plan.backend}, command=command,
@@ -448,26 +451,19 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         write_report(out)
         files.append("report.html")
     return TuningRun(out, result, tuned, thesis, _on_bounds(plan, result.vector),
-                     tuple(files), front, violation, defaults)
+                     tuple(files), front, violation, default_cost)
 
 
-def default_cost(defaults: Experiment, name: str, w: float) -> float:
-    """J (4.25) with torque weight ``w`` (the tuning's) of the default gains' run, on the
-    scenario's plant: the figure the tuned J compares with (for a robust tuning, whose J is
-    a statistic over sampled plants, a reference only)."""
-    from ..metrics import cost_j
-
-    return float(cost_j(defaults.results[name], w)[0])
-
-
-def _defaults_run(plan: TuningPlan, opts: dict[str, Any]) -> Experiment | None:
-    """The scenario run with the law's default gains, or None where it has none to run (a
-    plug-in whose defaults fail: said once, the tuned gains are written all the same)."""
+def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
+    """J of the law's default gains on this arm as the swarm measures it, or None where it
+    has none (a plug-in whose defaults fail: said once, the tuned gains are written all the
+    same)."""
+    setup = plan.setup
     try:
-        return run_experiment(plan.setup.robot, plan.setup, [plan.cls], on_divergence="mark",
-                              **opts)
+        gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h)
+        return objective.cost_of(gains)
     except Arm3dofError as exc:
-        log.warning("no default-gains run to compare with: %s", exc)
+        log.warning("no default-gains J to compare with: %s", exc)
         return None
 
 
