@@ -106,10 +106,13 @@ def problem(config: Any, identity: dict[str, Any] | None) -> str:
 
 
 def checkpoint_bytes(swarm: Swarm, it: int, history: list[float], mean_cost: list[float],
-                      digest: str, problem: str) -> bytes:
+                     digest: str, problem: str,
+                     rng_state: tuple[Any, ...] | None = None) -> bytes:
+    """The checkpoint of ``swarm`` after ``it`` iterations (``rng_state``: its generator's
+    state then, default now)."""
     import io
 
-    _, keys, pos, gauss, cached = swarm.rng_state()
+    _, keys, pos, gauss, cached = swarm.rng_state() if rng_state is None else rng_state
     arrays = {
         "iteration": np.asarray(it), "digest": np.asarray(digest),
         "problem": np.asarray(problem),

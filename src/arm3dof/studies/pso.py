@@ -19,6 +19,7 @@ top of this and writes its directory.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -47,7 +48,7 @@ from .checkpoint import (  # noqa: F401 - _arrays_checksum: the checkpoint's, re
     problem,
     problem_identity,
 )
-from .swarm import initial_swarm, restored_swarm
+from .swarm import Swarm, initial_swarm, restored_swarm
 
 __all__ = [
     "CHECKPOINT_EVERY",
@@ -359,14 +360,18 @@ def tune(
     options = dict(config.options)
     evals0 = objective.evaluations
     t0 = saved_at = time.perf_counter()
-    pending: tuple[int, bytes] | None = None  # the last complete iteration, not yet on disk
+    # the last complete iteration, not yet on disk: the swarm's arrays (a step makes new
+    # ones, it never writes into them), its generator's state and the histories
+    pending: tuple[int, Swarm, tuple[Any, ...], list[float], list[float]] | None = None
 
     def save() -> None:
         nonlocal pending, saved_at
         if checkpoint is not None and pending is not None:
+            done, snap, state, hist, means = pending
             if on_save is not None:
-                on_save(pending[0])
-            atomic_write_bytes(checkpoint, pending[1])
+                on_save(done)
+            atomic_write_bytes(checkpoint, checkpoint_bytes(
+                snap, done, hist, means, config.digest(), started_on, state))
             pending, saved_at = None, time.perf_counter()
 
     try:
@@ -377,8 +382,8 @@ def tune(
             finite = cost[np.isfinite(cost)]
             mean_cost.append(float(finite.mean()) if finite.size else float("inf"))
             if checkpoint is not None:  # a snapshot in memory; on disk now and then
-                pending = (it + 1, checkpoint_bytes(swarm, it + 1, history, mean_cost,
-                                                    config.digest(), started_on))
+                pending = (it + 1, dataclasses.replace(swarm), swarm.rng_state(),
+                           list(history), list(mean_cost))
             if on_iteration is not None:
                 on_iteration(it + 1, float(swarm.best_cost))
             if time.perf_counter() - saved_at >= CHECKPOINT_EVERY:
