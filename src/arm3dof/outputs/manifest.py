@@ -32,6 +32,7 @@ import hashlib
 import json
 import platform
 from collections.abc import Mapping, Sequence
+from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -94,12 +95,17 @@ def controller_record(cls: type[Controller], gains: Mapping[str, Any],
 
 
 def _versions() -> dict[str, str]:
-    import matplotlib
+    """The versions that shape a run's numbers and figures (read from the installed
+    distributions: importing matplotlib only to ask would cost a command 0.1 s)."""
     import numpy
     import pinocchio
 
+    try:
+        mpl = metadata.version("matplotlib")
+    except metadata.PackageNotFoundError:  # pragma: no cover - a dependency
+        mpl = ""
     return {"python": platform.python_version(), "numpy": numpy.__version__,
-            "pinocchio": pinocchio.__version__, "matplotlib": matplotlib.__version__}
+            "pinocchio": pinocchio.__version__, "matplotlib": mpl}
 
 
 def build_manifest(kind: str, setup: ResolvedScenario,
