@@ -9,6 +9,10 @@ The public API::
 """
 
 import os as _os
+import sys as _sys
+import types as _types
+from importlib import import_module as _import_module
+from typing import TYPE_CHECKING
 
 # Pinocchio's parallel algorithms run on OpenMP, whose threads by default spin while they
 # wait; on a machine where another process wants a core that spinning steals the time the
@@ -17,18 +21,7 @@ import os as _os
 # setting is kept).
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from .controllers import (  # noqa: E402
-    PID,
-    SMC,
-    STSMC,
-    Controller,
-    Design,
-    available_controllers,
-    get_controller,
-    register,
-)
-from .controllers.gains import load_gains  # noqa: E402
-from .exceptions import (  # noqa: E402
+from .exceptions import (  # noqa: E402 - light: the standard library only
     Arm3dofError,
     ConfigError,
     Diverged,
@@ -40,24 +33,92 @@ from .exceptions import (  # noqa: E402
     UnreachablePoint,
     UnsupportedModel,
 )
-from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info  # noqa: E402
-from .model.dynamics import Dynamics  # noqa: E402
-from .model.mismatch import PlantChange, plant_model  # noqa: E402
-from .perturbations import Disturbance, Friction, Noise, Pulse  # noqa: E402
-from .references import Ramp, Setpoints, Sine, Step  # noqa: E402
-from .result import SimResult  # noqa: E402
-from .robots import Robot, available_robots, load_robot  # noqa: E402
-from .scenarios import (  # noqa: E402
-    ResolvedScenario,
-    Scenario,
-    available_scenarios,
-    load_scenario,
-    resolve_scenario,
-)
-from .simulate import simulate  # noqa: E402
-from .studies.experiment import Experiment, run_experiment  # noqa: E402
-from .studies.sweep import run_sweep  # noqa: E402
 from .version import __version__  # noqa: E402
+
+if TYPE_CHECKING:  # what the names below are, for type checkers; imported on first use
+    from .controllers import (
+        PID,
+        SMC,
+        STSMC,
+        Controller,
+        Design,
+        available_controllers,
+        get_controller,
+        register,
+    )
+    from .controllers.gains import load_gains
+    from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info
+    from .model.dynamics import Dynamics
+    from .model.mismatch import PlantChange, plant_model
+    from .perturbations import Disturbance, Friction, Noise, Pulse
+    from .references import Ramp, Setpoints, Sine, Step
+    from .result import SimResult
+    from .robots import Robot, available_robots, load_robot
+    from .scenarios import (
+        ResolvedScenario,
+        Scenario,
+        available_scenarios,
+        load_scenario,
+        resolve_scenario,
+    )
+    from .simulate import simulate
+    from .studies.experiment import Experiment, run_experiment
+    from .studies.sweep import run_sweep
+
+#: The public names imported on first use (PEP 562): ``import arm3dof`` (and so every
+#: ``arm3dof`` command's start-up) loads neither NumPy nor Pinocchio until a name needs them.
+#: module (relative) -> the public names it defines
+_LAZY_MODULES: dict[str, tuple[str, ...]] = {
+    ".controllers": (
+        "PID", "SMC", "STSMC", "Controller", "Design", "available_controllers", "get_controller",
+        "register",
+    ),
+    ".controllers.gains": ("load_gains",),
+    ".metrics": ("RunMetrics", "StepInfo", "cost_j", "run_metrics", "step_info"),
+    ".model.dynamics": ("Dynamics",),
+    ".model.mismatch": ("PlantChange", "plant_model"),
+    ".perturbations": ("Disturbance", "Friction", "Noise", "Pulse"),
+    ".references": ("Ramp", "Setpoints", "Sine", "Step"),
+    ".result": ("SimResult",),
+    ".robots": ("Robot", "available_robots", "load_robot"),
+    ".scenarios": (
+        "ResolvedScenario", "Scenario", "available_scenarios", "load_scenario",
+        "resolve_scenario",
+    ),
+    ".simulate": ("simulate",),
+    ".studies.experiment": ("Experiment", "run_experiment"),
+    ".studies.sweep": ("run_sweep",),
+}
+_LAZY = {name: module for module, names in _LAZY_MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """A public name, imported from its module the first time it is asked for."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(_import_module(module, __name__), name)
+    globals()[name] = value  # the next look-up is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Namespace(_types.ModuleType):
+    """The package's module type: a submodule that shares a public name's spelling
+    (``arm3dof.simulate``, the module of :func:`simulate`) does not hide the name when
+    the import system binds the loaded submodule on the package."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name in _LAZY and isinstance(value, _types.ModuleType) \
+                and value.__name__ == f"{__name__}.{name}":
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Namespace
 
 __all__ = [
     "PID",

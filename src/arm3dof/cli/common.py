@@ -190,7 +190,7 @@ def fmt(x: float | None, digits: int = 4) -> str:
 
 # -- argument groups --------------------------------------------------------------------------
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
-    from ..robots import available_robots
+    from ..robots.catalog import available_robots
 
     g = p.add_mutually_exclusive_group()
     g.add_argument("--robot", default="arm3dof", metavar="NAME",

@@ -7,12 +7,9 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..controllers import CONTROLLERS, DEFAULT_CONTROLLER
-from ..controllers.gains import gains_origin
-from ..outputs.rundir import claim_out_dir
-from ..scenarios import resolve_scenario
-from ..studies import experiment
 from .common import (
     add_backend_option,
     add_controller_options,
@@ -29,7 +26,9 @@ from .common import (
     seed,
     warn_unused_options,
 )
-from .tables import metrics_table, oscillation_table, thesis_comparison
+
+if TYPE_CHECKING:
+    from ..studies.experiment import Experiment
 
 __all__ = ["add_parsers"]
 
@@ -39,6 +38,13 @@ def _thesis_controllers() -> list[str]:
 
 
 def _run(args: argparse.Namespace, compare: bool) -> int:
+    # the library's heavy parts load when a command runs, not when its parser is built
+    from ..controllers.gains import gains_origin
+    from ..outputs.rundir import claim_out_dir
+    from ..scenarios import resolve_scenario
+    from ..studies import experiment
+    from .tables import metrics_table, oscillation_table, thesis_comparison
+
     robot = load_robot_from(args)
     scenario = load_scenario_from(args, args.scenario)
     classes = controller_classes(args.controllers)
@@ -108,8 +114,9 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     return 0
 
 
-def _serve_live(exp: experiment.Experiment, speed: float | None) -> None:
+def _serve_live(exp: Experiment, speed: float | None) -> None:
     """Play the run on meshcat's own server until Ctrl-C (the run directory is written)."""
+    from ..studies import experiment
     from ..viz.scene.controls import DEFAULT_SPEED
     from ..viz.scene.live import serve_scene
 
@@ -122,7 +129,7 @@ def _serve_live(exp: experiment.Experiment, speed: float | None) -> None:
     print(f"live scene stopped ({live.wait()})")
 
 
-def _multi_step(exp: experiment.Experiment) -> bool:
+def _multi_step(exp: Experiment) -> bool:
     res = next(iter(exp.results.values()))
     return bool((res.v_ref == 0).all() and (res.q_ref != res.q_ref[0]).any())
 

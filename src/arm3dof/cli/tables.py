@@ -4,10 +4,12 @@ ours, and a sweep's summary."""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from ..studies.experiment import Experiment
 from .common import fmt
+
+if TYPE_CHECKING:
+    from ..studies.experiment import Experiment
 
 __all__ = ["metrics_table", "oscillation_table", "sweep_table", "thesis_comparison"]
 

@@ -20,13 +20,15 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
 from ..exceptions import ConfigError, InvalidGains
-from ..model.dynamics import Dynamics
 from .ops import NumpyOps, Ops
+
+if TYPE_CHECKING:  # annotations only: the controllers load without Pinocchio
+    from ..model.dynamics import Dynamics
 
 __all__ = ["OPTIONS", "SLOW_RATE", "Controller", "Design", "GainArray", "switch"]
 

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..model.dynamics import Dynamics
 from .base import Controller, Design
+
+if TYPE_CHECKING:  # annotations only: the controllers load without Pinocchio
+    from ..model.dynamics import Dynamics
 
 __all__ = ["OpenLoop"]
 

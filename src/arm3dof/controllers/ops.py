@@ -22,11 +22,12 @@ configuration (``self.law``, ``self.torque_limit is None``) is.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from ..model.dynamics import Dynamics
+if TYPE_CHECKING:  # annotations only: the controllers load without Pinocchio
+    from ..model.dynamics import Dynamics
 
 __all__ = ["NumpyOps", "Ops"]
 

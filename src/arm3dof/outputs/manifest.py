@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -85,12 +86,27 @@ def thesis_step_applies(manifest: Mapping[str, Any]) -> bool:
 
 
 def _versions() -> dict[str, str]:
-    import matplotlib
     import numpy
     import pinocchio
 
     return {"python": platform.python_version(), "numpy": numpy.__version__,
-            "pinocchio": pinocchio.__version__, "matplotlib": matplotlib.__version__}
+            "pinocchio": pinocchio.__version__, "matplotlib": _matplotlib_version()}
+
+
+def _matplotlib_version() -> str:
+    """Matplotlib's version, without importing it when the run drew nothing (the import
+    costs about 0.3 s): its installed distribution's version, the same string."""
+    loaded = sys.modules.get("matplotlib")
+    if loaded is not None:
+        return str(loaded.__version__)
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("matplotlib")
+    except PackageNotFoundError:
+        import matplotlib
+
+        return str(matplotlib.__version__)
 
 
 def build_manifest(kind: str, setup: ResolvedScenario,

@@ -10,25 +10,26 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..actuator import Actuator
-from ..exceptions import ConfigError, UnknownName
+from ..exceptions import Arm3dofError, ConfigError, UnknownName
 from ..perturbations import Disturbance, Friction, Noise, Pulse
 from ..references import Ramp, Reference, Setpoints, Sine, Step
 from ..robots.robot import Robot
 from ..sensor import Sensor
 from ..tomlfile import read_toml
+from .catalog import available_scenarios, builtin_dir
 
 log = logging.getLogger(__name__)
 
 __all__ = [
     "Scenario",
     "available_scenarios",
+    "closed_loop_scenarios",
     "load_scenario",
     "scenario_from_dict",
 ]
@@ -439,13 +440,8 @@ def _check_times(sc: Scenario) -> None:
     check_substeps(sc.substeps, control_steps(sc.duration, sc.h))
 
 
-def _builtin_dir() -> Path:
-    return Path(str(resources.files(__package__ or "arm3dof.scenarios")))
-
-
-def available_scenarios() -> list[str]:
-    """Names of the scenarios shipped with arm3dof."""
-    return sorted(p.stem for p in _builtin_dir().glob("*.toml"))
+#: the directory of the shipped scenarios (kept under its old private name for callers)
+_builtin_dir = builtin_dir
 
 
 def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
@@ -463,3 +459,19 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
     else:
         raise UnknownName("scenario", str(name_or_path), available_scenarios())
     return scenario_from_dict(read_toml(path), path.stem, seed)
+
+
+def closed_loop_scenarios() -> list[str]:
+    """The shipped scenarios that drive a controller (not open-loop) — for a command's help.
+
+    A file that cannot be loaded is left out here: it is reported, in one line, by the
+    command that names it (:func:`~arm3dof.scenarios.load_scenario`).
+    """
+    names = []
+    for name in available_scenarios():
+        try:
+            if not load_scenario(name).open_loop:
+                names.append(name)
+        except Arm3dofError:
+            continue
+    return names
