@@ -388,17 +388,14 @@ sys.exit(main())
 """
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: arm3dof/__init__.py imports numpy, pinocchio, "
-                   "... eagerly, so Ctrl-C while `from arm3dof.cli import main` runs (the first "
-                   "~0.3 s) is a KeyboardInterrupt traceback, not exit 130. A lazy namespace "
-                   "(PEP 562 __getattr__) must keep `arm3dof.simulate` the function although "
-                   "`arm3dof.simulate` is also a submodule that the import system binds on "
-                   "the package")
 def test_ctrl_c_while_importing(tmp_path):
+    """Ctrl-C while the command's libraries load (``arm3dof`` imports them inside ``main``,
+    not at ``from arm3dof.cli import main``): the one ``interrupted`` line, exit 130."""
     proc = subprocess.run([PY, "-c", _INTERRUPT_AT_IMPORT], cwd=tmp_path,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 130
     assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == ["arm3dof: interrupted"]
 
 
 # -- determinism --------------------------------------------------------------------------

@@ -6,9 +6,10 @@ its lock (:mod:`arm3dof.outputs.lock`) before the command does any work; :func:`
 is the check alone. An output directory may be new, an empty directory, or — with
 ``--force`` — a directory arm3dof wrote (it holds one of :data:`MARKERS`); never a file,
 a symbolic link (dangling or not), a device, FIFO or socket, nor ``.``, ``..``, the working
-directory or one of its ancestors. :class:`Staging` writes the run in a hidden sibling
-directory and moves it into place only when everything is written, so a reader (or a
-killed run) never sees a partial one.
+directory or one of its ancestors, nor anywhere inside arm3dof's own package directory
+(its shipped scenarios and robots are read from there). :class:`Staging` writes the run
+in a hidden sibling directory and moves it into place only when everything is written, so
+a reader (or a killed run) never sees a partial one.
 """
 
 from __future__ import annotations
@@ -23,11 +24,27 @@ from ..exceptions import ConfigError, OutputError
 from .atomic import describe_mode, make_dir
 from .lock import OutputLock
 
-__all__ = ["MARKERS", "Staging", "check_out", "choose_out_dir", "claim_out_dir"]
+__all__ = ["MARKERS", "PACKAGE_DIR", "Staging", "check_out", "choose_out_dir", "claim_out_dir"]
 
 #: Files that show a directory was written by arm3dof (run, compare, tune; a tuning run
 #: still going or killed; a sweep).
 MARKERS = ("manifest.json", "checkpoint.npz", "sweep.json")
+
+
+#: arm3dof's own package directory (resolved): never an output's place
+PACKAGE_DIR = Path(os.path.realpath(Path(__file__).resolve().parent.parent))
+
+
+def _refuse_inside_package(path: Path, flag: str | None) -> None:
+    """Refuse ``path`` inside :data:`PACKAGE_DIR` (``flag`` None: the default directory)."""
+    real = Path(os.path.realpath(path))  # links resolved, missing parts appended
+    if real == PACKAGE_DIR or real.is_relative_to(PACKAGE_DIR):
+        what, fix = ((f"{flag} {path}", "give a directory elsewhere, e.g. runs/my-run")
+                     if flag else (f"the default output directory {path}",
+                                   "run arm3dof from another directory or give --out"))
+        raise OutputError(f"{what} is inside arm3dof's own package directory "
+                          f"({PACKAGE_DIR}), which holds its shipped scenarios and robots; "
+                          f"{fix}")
 
 
 def _is_ours(path: Path) -> bool:
@@ -51,6 +68,7 @@ def check_out(path: str | Path, force: bool = False, flag: str = "--out") -> Pat
     if real == cwd or cwd.is_relative_to(real):
         raise OutputError(f"{flag} {path} is the working directory or one of its "
                           "parents; give a new directory")
+    _refuse_inside_package(path, flag)
     try:
         st = os.lstat(path)
     except FileNotFoundError:
@@ -131,6 +149,7 @@ def claim_out_dir(out: str | Path | None, stem: str, force: bool = False,
         return path, lock
     for _ in range(1000):
         path = choose_out_dir(None, stem, root=root)
+        _refuse_inside_package(path, None)
         lock = OutputLock(path, created=_make_parent(path)).acquire()
         if not os.path.lexists(path):
             return path, lock
