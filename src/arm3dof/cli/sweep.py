@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from pathlib import Path
 
 from ..controllers import CONTROLLERS
+from ..exceptions import ConfigError
 from ..outputs.rundir import claim_out_dir
 from ..studies import sweep as sweep_study
 from .common import (
@@ -63,9 +65,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="number of samples N (default 256)")
     default = [n for n, c in CONTROLLERS.items() if c.thesis_step is not None]
     p.add_argument("--controllers", "--controller", dest="controllers", type=controller_list,
-                   default=default, metavar="A,B",
+                   default=None, metavar="A,B",
                    help=f"controllers, comma-separated: {', '.join(CONTROLLERS)}, all, or "
-                        f"FILE.py:ClassName (default {','.join(default)})")
+                        f"FILE.py:ClassName (default {','.join(default)}); with --resume, "
+                        "the sweep's plug-ins you allow to run")
     p.add_argument("--seed", type=seed, default=0,
                    help="seed of the draws: sample i depends on (seed, i) only (default 0)")
     p.add_argument("--gains", action="append", default=None, metavar="FILE|DIR|thesis",
@@ -76,7 +79,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     where.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     where.add_argument("--resume", type=Path, metavar="DIR",
                        help="finish the interrupted sweep in DIR with the settings stored "
-                            "there (only --workers/--dask are taken from the command line)")
+                            "there (only --workers/--dask are taken from the command line); "
+                            "a plug-in it names runs only if you name it again with "
+                            "--controllers FILE.py:Class, or with --trust-plugins")
+    p.add_argument("--trust-plugins", action="store_true",
+                   help="with --resume: execute the plug-in files DIR/sweep.json names "
+                        "(only while their SHA-256 is the one recorded at the start)")
     p.add_argument("--force", action="store_true", help="replace what is in --out")
     ex = p.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=positive_int, metavar="N",
@@ -101,9 +109,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``arm3dof sweep``; 0 on success, 130 when interrupted (chunks kept)."""
     executor = "dask" if args.dask else "processes" if args.workers else "inprocess"
+    if args.trust_plugins and args.resume is None:
+        raise ConfigError("--trust-plugins goes with --resume DIR (a new sweep runs the "
+                          "plug-ins --controllers names)")
     if args.resume is not None:  # everything but where it runs comes from the directory
-        plan = sweep_study.plan_from_directory(args.resume, executor=executor,
-                                               workers=args.workers, dask_address=args.dask)
+        plan = sweep_study.plan_from_directory(
+            args.resume, executor=executor, workers=args.workers, dask_address=args.dask,
+            controllers=args.controllers, trust_plugins=args.trust_plugins)
         args.samples, args.chunk, args.seed = (plan.samples, plan.chunk_size, plan.seed)
         print(f"resuming the sweep in {args.resume} with its own settings (sweep.json)",
               file=sys.stderr)
@@ -111,7 +123,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     else:
         robot = load_robot_from(args)
         scenario = load_scenario_from(args, args.scenario)
-        classes = controller_classes(args.controllers)
+        classes = controller_classes(args.controllers or [
+            n for n, c in CONTROLLERS.items() if c.thesis_step is not None])
         warn_unused_options(args, classes)
         dist = sweep_study.Distributions(payload_max=args.payload_max,
                                          mass_scale=tuple(args.mass_range),
@@ -136,19 +149,22 @@ def _sweep(args: argparse.Namespace, plan: sweep_study.SweepPlan, out: Path) -> 
           f"{where} -> {out}/", file=sys.stderr)
     chunks = plan.chunks
     bar = Progress(chunks, "chunks")
-    started: list[int] = []
+    size = plan.chunk_size
+    fresh = {"chunks": 0, "samples": 0}  # computed by this call (not found on disk)
 
     def progress(done: int, total: int, chunk: int) -> None:
-        if not started:
-            started.append(done - 1)
-        samples = min(args.samples, done * args.chunk)
-        fresh = min(args.samples, (done - started[0]) * args.chunk)
-        rate = fresh / max(1e-9, bar.elapsed)
-        bar.update(done, note=f"{samples}/{args.samples} samples · {rate:.1f} samples/s")
+        fresh["chunks"] += 1
+        fresh["samples"] += min(plan.samples, (chunk + 1) * size) - chunk * size
+        # the rate of SweepSummary.throughput: this call's samples over the time since
+        # execute_sweep started (started=bar.t0), so the last line and the summary agree
+        rate = fresh["samples"] / max(1e-9, time.perf_counter() - bar.t0)
+        have = min(plan.samples, (done - fresh["chunks"]) * size + fresh["samples"])
+        bar.update(done, note=f"{have}/{plan.samples} samples · {rate:.1f} samples/s")
 
     try:
         summary = sweep_study.execute_sweep(plan, out, resume=args.resume is not None,
-                                            overwrite=args.force, progress=progress)
+                                            overwrite=args.force, progress=progress,
+                                            started=bar.t0)
     except KeyboardInterrupt:
         bar.close()
         kept = len(list((out / "chunks").glob("chunk-*.csv"))) if (out / "chunks").is_dir() \
@@ -165,8 +181,9 @@ def _sweep(args: argparse.Namespace, plan: sweep_study.SweepPlan, out: Path) -> 
           f"{d.mass_scale[1]:g}] · friction × logU[{d.friction_scale[0]:g}, "
           f"{d.friction_scale[1]:g}] · controllers on the nominal model")
     if summary.computed:
-        print(f"simulated {summary.computed_samples} samples in {summary.elapsed:.1f} s "
-              f"({summary.throughput:.1f} samples/s, {plan.executor})"
+        print(f"simulated {summary.computed_samples} samples in {summary.simulated:.1f} s "
+              f"({summary.throughput:.1f} samples/s, {plan.executor}; summary and plots "
+              f"{summary.elapsed - summary.simulated:.1f} s)"
               + (f"; {summary.chunks - summary.computed} chunks were on disk"
                  if summary.computed < summary.chunks else ""))
     print()

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .catalog import BUNDLED_ROBOTS, bundled_urdf_dir
 
-__all__ = ["FINGERPRINT_DIGITS", "is_thesis_model", "model_fingerprint"]
+__all__ = ["FINGERPRINT_DIGITS", "fingerprint_digest", "is_thesis_model", "model_fingerprint"]
 
 #: Significant digits kept of each number of a fingerprint.
 FINGERPRINT_DIGITS = 12
@@ -72,3 +72,21 @@ def _thesis_fingerprints() -> frozenset[Fingerprint]:
 def is_thesis_model(model: pin.Model) -> bool:
     """True when the model has the content of a bundled thesis arm's model."""
     return model_fingerprint(model) in _thesis_fingerprints()
+
+
+def fingerprint_digest(model: pin.Model, *, limits: bool = False) -> str:
+    """A SHA-256 (hex) of the model's content (:func:`model_fingerprint`), so two runs can
+    check they simulated the same arm without storing the fingerprint itself.
+
+    With ``limits``, the joints' position, velocity and effort limits and their URDF
+    damping and friction (``<dynamics>``) count too (to the same digits): they change a
+    run whose torque limit or friction is taken from the URDF.
+    """
+    import hashlib
+
+    content: tuple[object, ...] = (model_fingerprint(model),)
+    if limits:
+        content += tuple(_rounded(getattr(model, k)) for k in (
+            "lowerPositionLimit", "upperPositionLimit", "velocityLimit", "effortLimit",
+            "damping", "friction"))
+    return hashlib.sha256(repr(content).encode("utf-8")).hexdigest()

@@ -13,7 +13,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,7 @@ from ...outputs.atomic import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["COLUMNS", "SUMMARY_METRICS", "read_samples"]
+__all__ = ["COLUMNS", "SUMMARY_METRICS", "chunk_keys", "read_samples", "verified_chunks"]
 
 #: Columns of ``samples.csv`` and of every chunk file (one row per sample and controller).
 COLUMNS = (
@@ -63,11 +63,69 @@ def _chunk_files(out_dir: Path, chunk: int) -> list[Path]:
     return sorted((out_dir / "chunks").glob(f"chunk-{chunk:05d}*.csv"))
 
 
-def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int]) -> dict[int, Path]:
+#: The columns a chunk's draws fix (sample, controller and the sample's parameters).
+KEY_COLUMNS = 6
+_FLAGS = ("diverged", "settled", "failed")
+
+
+def chunk_keys(samples: Iterable[Any], names: Sequence[str]) -> list[tuple[str, ...]]:
+    """The first :data:`KEY_COLUMNS` fields of each row of a chunk, as its file writes them:
+    per sample (a :class:`~arm3dof.studies.sweep.draws.Sample`), per controller ``names``."""
+    out: list[tuple[str, ...]] = []
+    for s in samples:
+        c = s.change
+        head = (str(s.index),)
+        tail = tuple(_csv_text([[c.payload, c.mass_scale, c.friction_scale, s.noise_seed]],
+                               header=False).rstrip("\n").split(","))
+        out.extend((*head, name, *tail) for name in names)
+    return out
+
+
+def _content_problem(data: bytes, keys: Sequence[tuple[str, ...]]) -> str | None:
+    """What is wrong with a chunk's content (None: nothing): its columns, its rows' samples,
+    controllers and drawn parameters (``keys``, from :func:`chunk_keys`), its flags (0/1)
+    and numbers (floats)."""
+    import io
+
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        return "it is not UTF-8 text"
+    reader = csv.reader(io.StringIO(text, newline=""))
+    if tuple(next(reader, ())) != COLUMNS:
+        return "its columns are not a sweep's"
+    flags = [COLUMNS.index(k) for k in _FLAGS]
+    numbers = range(COLUMNS.index("settling_time"), len(COLUMNS))
+    k = -1
+    for k, row in enumerate(reader):
+        if k >= len(keys) or len(row) != len(COLUMNS):
+            return f"row {k + 1} has {len(row)} fields" if k < len(keys) else "too many rows"
+        if tuple(row[:KEY_COLUMNS]) != keys[k]:
+            what = ("sample" if row[0] != keys[k][0] else "controller" if row[1] != keys[k][1]
+                    else "drawn parameters")
+            return (f"row {k + 1} has {what} {','.join(row[:KEY_COLUMNS])[:80]}, not "
+                    f"{','.join(keys[k])[:80]} (another seed, distributions or controllers)")
+        if any(row[i] not in ("0", "1") for i in flags):
+            return f"row {k + 1}: a flag that is not 0 or 1"
+        try:
+            for i in numbers:
+                float(row[i])
+        except ValueError:
+            return f"row {k + 1}: {COLUMNS[i]} is not a number"
+    if k + 1 != len(keys):
+        return f"it has {k + 1} rows, not {len(keys)}"
+    return None
+
+
+def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int],
+                    expected: Callable[[int], Sequence[tuple[str, ...]]] | None = None,
+                    ) -> dict[int, Path]:
     """The chunk files on disk that are what the sweep wrote: the checksum in the name
-    matches the bytes and the file holds the chunk's ``rows[c]`` rows. Any other chunk
-    file (damaged, truncated, of another sweep, without a checksum) is removed with a
-    warning, so that its chunk is recomputed."""
+    matches the bytes, the file holds the chunk's ``rows[c]`` rows and (with ``expected``,
+    ``c`` -> :func:`chunk_keys` of the chunk) its content is the chunk's: the columns, each
+    row's sample index, controller and drawn parameters, flags 0/1 and numbers. Any other
+    chunk file (damaged, truncated, of another sweep or seed, without a checksum) is
+    removed with a one-line warning saying why, so that its chunk is recomputed."""
     out: dict[int, Path] = {}
     for c in range(chunks):
         for path in _chunk_files(out_dir, c):
@@ -83,6 +141,8 @@ def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int]) -> dict[int
                 why = "its bytes do not match the checksum in its name"
             elif why is None and data.count(b"\n") != rows[c] + 1:
                 why = f"it has {data.count(NEWLINE) - 1} rows, not {rows[c]}"
+            elif why is None and c not in out and expected is not None:
+                why = _content_problem(data, expected(c))
             if why is None and c not in out:
                 out[c] = path
                 continue

@@ -18,24 +18,38 @@ from ...controllers.options import options_for
 from ...exceptions import ConfigError
 from ...model.batch import check_plants
 from ...model.dynamics import Dynamics
+from ...robots.fingerprint import fingerprint_digest
 from ...robots.robot import Robot
 from ...scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ...simulate import check_batch, control_steps
 from .chunk import robot_spec, scenario_spec
+from .config import FORMAT, config_digest
 from .draws import Distributions
 from .executors import EXECUTORS
+from .plugins import plugin_digests
 
-__all__ = ["MAX_CHUNKS", "MAX_SAMPLES", "MAX_WORKERS", "SweepPlan", "plan_sweep"]
+__all__ = ["MAX_CHUNKS", "MAX_CHUNK_VALUES", "MAX_SAMPLES", "MAX_SWEEP_STEPS", "MAX_WORKERS",
+           "SweepPlan", "plan_sweep"]
 
 log = logging.getLogger(__name__)
-
-_FORMAT = 1  # version of the chunk files and sweep.json
 #: Most samples of a sweep (the summary keeps 42 bytes per sample and controller).
 MAX_SAMPLES = 1_000_000
 #: Most chunk files of a sweep.
 MAX_CHUNKS = 100_000
 #: Most local worker processes (each loads NumPy and Pinocchio: about 150 MB).
 MAX_WORKERS = 64
+#: Most RK4 steps of a whole sweep, summed over its runs (samples × controllers × control
+#: steps × substeps): about 2 h in one process at the 0.65 µs per run and step the native
+#: loop takes in a batch of 64 (3-joint arm, measured), ten times that in NumPy.
+MAX_SWEEP_STEPS = 10_000_000_000
+#: Most values one chunk records per controller (samples per chunk × (control steps + 1) ×
+#: joints): a chunk's simulation holds about 150 bytes per recorded value at its peak
+#: (measured: 123–153 B), so about 1.5 GB per chunk in each process running one.
+MAX_CHUNK_VALUES = 10_000_000
+#: Bytes a chunk holds per recorded value at its peak (measured; for the estimates).
+BYTES_PER_VALUE = 150
+#: Seconds per run and RK4 step in a batch (native loop, measured; for the estimates).
+SECONDS_PER_STEP = 0.65e-6
 
 
 @dataclass(frozen=True)
@@ -68,6 +82,48 @@ def _positive_int(x: Any, what: str) -> int:
     if isinstance(x, bool) or not isinstance(x, int | np.integer) or x < 1:
         raise ConfigError(f"{what} must be an integer >= 1, got {x!r}")
     return int(x)
+
+
+def _count(x: float) -> str:
+    return f"{x:,.0f}" if x < 1e15 else f"{x:.3g}"
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.0f} {unit}"
+    return f"{seconds:.0f} s"
+
+
+def check_work(samples: int, controllers: int, steps: int, substeps: int, chunk: int,
+               joints: int, processes: int = 1) -> None:
+    """Refuse a sweep whose whole work or whose chunks' memory is too large, before it
+    starts: ``samples × controllers × steps × substeps`` RK4 steps at most
+    :data:`MAX_SWEEP_STEPS`, ``chunk × (steps + 1) × joints`` recorded values per chunk at
+    most :data:`MAX_CHUNK_VALUES`. The message gives the estimate (time in one process,
+    memory per chunk and for ``processes`` chunks at once).
+
+    Raises:
+        ConfigError: one line with the product, the bound and the estimate.
+    """
+    total = int(samples) * int(controllers) * int(steps) * int(substeps)
+    if total > MAX_SWEEP_STEPS:
+        raise ConfigError(
+            f"{samples} samples × {controllers} controllers × {steps} control steps × "
+            f"{substeps} substeps is {_count(total)} RK4 steps, about "
+            f"{_duration(total * SECONDS_PER_STEP)} in one process; at most "
+            f"{_count(MAX_SWEEP_STEPS)} are allowed (fewer samples or controllers, a larger "
+            "h or a shorter run)")
+    values = int(chunk) * (int(steps) + 1) * int(joints)
+    if values > MAX_CHUNK_VALUES:
+        gb = values * BYTES_PER_VALUE / 1e9
+        also = (f", {gb * processes:.1f} GB for {processes} processes"
+                if processes > 1 else "")
+        raise ConfigError(
+            f"a chunk of {chunk} samples × {steps + 1} time steps × {joints} joints is "
+            f"{_count(values)} recorded values, about {gb:.1f} GB while it runs{also}; at "
+            f"most {_count(MAX_CHUNK_VALUES)} are allowed per chunk (a smaller --chunk, a "
+            "larger h or a shorter run)")
 
 
 def plan_sweep(
@@ -125,18 +181,27 @@ def plan_sweep(
     if sc.open_loop:
         raise ConfigError(f"scenario {sc.name!r} is open loop: a sweep compares controllers")
     check_plants(min(chunk_size, samples), f"a chunk of {min(chunk_size, samples)} samples")
-    check_batch(min(chunk_size, samples), control_steps(sc.duration, sc.h), robot.nv,
-                "samples per chunk")
+    steps = control_steps(sc.duration, sc.h)
+    check_batch(min(chunk_size, samples), steps, robot.nv, "samples per chunk")
+    check_work(samples, len(names), steps, sc.substeps, min(chunk_size, samples), robot.nv,
+               workers if executor == "processes" and workers else 1)
     if "plant" in sc.data:
         log.warning("scenario %s: its [plant] table is replaced by the sweep's draws", sc.name)
     check_coverage(classes, robot, gains)
+    import pinocchio
+
     config: dict[str, Any] = {
-        "format": _FORMAT,
+        "format": FORMAT,
         "arm3dof": __version__,
+        "libraries": {"numpy": np.__version__, "pinocchio": pinocchio.__version__},
         "robot": robot_spec(robot),
+        "robot_model": fingerprint_digest(robot.model, limits=True),
+        "robot_joints": {"names": list(robot.joint_names),
+                         "continuous": list(robot.continuous_joints)},
         "scenario": scenario_spec(sc),
         "controllers": names,
         "sources": [c.source for c in classes],
+        "plugins": plugin_digests(classes),
         "gains": {c.name: resolve_gains(c, robot, setup.q0, gains, h=sc.h) for c in classes},
         "options": {c.name: options_for(c, robot, controller_options or {}) for c in classes},
         "w": {c.name: c.cost_weight for c in classes},
@@ -149,6 +214,7 @@ def plan_sweep(
         "distributions_doc": dist.as_dict(),
     }
     config = json.loads(json.dumps(config))  # as stored: plain JSON
+    config["digest"] = config_digest(config)
     nominal = Dynamics(robot)
     for cls in classes:  # bad gains or options fail here, before any task is sent
         cls(nominal, config["gains"][cls.name], **config["options"][cls.name])

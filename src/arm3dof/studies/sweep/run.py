@@ -21,9 +21,10 @@ from ...outputs.atomic import atomic_write_json
 from ...outputs.lock import locked
 from ...robots.robot import Robot
 from ...scenarios import ResolvedScenario, Scenario
-from .draws import Distributions
+from .config import differences, read_config
+from .draws import Distributions, draw_samples
 from .executors import run_dask, run_inprocess, run_processes
-from .files import _columns, _concatenate, _write_chunk, verified_chunks
+from .files import _columns, _concatenate, _write_chunk, chunk_keys, verified_chunks
 from .plan import SweepPlan, plan_sweep
 from .summary import boxplots, summarise
 
@@ -46,8 +47,11 @@ class SweepSummary:
             quantiles (n, min, q25, median, q75, max, mean) of settling_time, overshoot,
             cost and iae (as in ``summary.json``).
         files: name -> path of samples.csv, summary.json, boxplots.png, sweep.json.
-        elapsed: wall-clock time of this call [s].
+        elapsed: wall-clock time of this call [s], the summary and box plots included.
         executor: the executor used.
+        simulated: wall-clock time from the start of this call to its last chunk written
+            [s] (0 when no chunk was computed): what :attr:`throughput` divides by, as the
+            command's progress line does.
     """
 
     out_dir: Path
@@ -60,11 +64,14 @@ class SweepSummary:
     elapsed: float = 0.0
     executor: str = "inprocess"
     computed_samples: int = 0
+    simulated: float = 0.0
 
     @property
     def throughput(self) -> float:
-        """Samples simulated per second by this call (all controllers) [1/s]."""
-        return self.computed_samples / self.elapsed if self.elapsed > 0 else float("nan")
+        """Samples simulated per second by this call (all controllers) [1/s]: the samples
+        of the chunks it computed over :attr:`simulated` (NaN when it computed none)."""
+        return (self.computed_samples / self.simulated if self.computed_samples
+                and self.simulated > 0 else float("nan"))
 
 
 def run_sweep(
@@ -125,16 +132,6 @@ def run_sweep(
                          progress=progress)
 
 
-def _read_stored(manifest: Path) -> Any:
-    try:
-        return json.loads(manifest.read_bytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"{manifest}: not readable JSON ({type(exc).__name__}); start a "
-                          "new sweep") from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read {manifest}: {exc.strerror or exc}") from None
-
-
 def _prepare(plan: SweepPlan, out: Path, resume: bool, overwrite: bool) -> None:
     """Check or start the sweep's directory (``sweep.json``, ``chunks/``)."""
     config = plan.config
@@ -144,13 +141,10 @@ def _prepare(plan: SweepPlan, out: Path, resume: bool, overwrite: bool) -> None:
     if resume:
         if not manifest.is_file():
             raise ConfigError(f"cannot resume: no sweep in {out} (no sweep.json)")
-        stored = _read_stored(manifest)
-        if not isinstance(stored, dict):
-            raise ConfigError(f"{manifest}: not a sweep's configuration; start a new sweep")
-        diff = sorted(k for k in set(config) | set(stored) if config.get(k) != stored.get(k))
+        diff = differences(read_config(manifest), config)
         if diff:
-            raise ConfigError(f"cannot resume the sweep in {out}: it was run with other "
-                              f"{', '.join(diff)} (see {manifest})")
+            raise ConfigError(f"cannot resume the sweep in {out}: it was started with other "
+                              f"{'; '.join(diff)} (see {manifest})")
     else:
         if manifest.exists() or (out / "chunks").exists():
             if not overwrite:
@@ -177,6 +171,7 @@ def execute_sweep(
     resume: bool = False,
     overwrite: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
+    started: float | None = None,
 ) -> SweepSummary:
     """Run a planned sweep (:func:`~arm3dof.studies.sweep.plan.plan_sweep`) in ``out_dir``
     (arguments and errors as :func:`run_sweep`), holding the directory's lock.
@@ -184,20 +179,31 @@ def execute_sweep(
     On ``resume`` every chunk file on disk is verified (the checksum in its name, its row
     count) and a bad one is computed again; ``samples.csv`` must then hold exactly
     ``samples × controllers`` rows, or the sweep stops with an error.
+
+    ``started`` (a :func:`time.perf_counter` reading, default: now) is where the summary's
+    times count from; a caller showing a rate while the sweep runs passes its own origin,
+    so that its rate and :attr:`SweepSummary.throughput` are the same figure.
     """
     out = Path(out_dir)
+    t_start = time.perf_counter() if started is None else float(started)
     with locked(out):
-        return _execute(plan, out, resume, overwrite, progress)
+        return _execute(plan, out, resume, overwrite, progress, t_start)
 
 
 def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
-             progress: Callable[[int, int, int], None] | None) -> SweepSummary:
-    t_start = time.perf_counter()
+             progress: Callable[[int, int, int], None] | None,
+             t_start: float) -> SweepSummary:
     _prepare(plan, out, resume, overwrite)
     config, names, samples, size = plan.config, plan.names, plan.samples, plan.chunk_size
     n_chunks = plan.chunks
     rows = [(min(samples, (c + 1) * size) - c * size) * len(names) for c in range(n_chunks)]
-    paths = verified_chunks(out, n_chunks, rows)
+    dist = plan.distributions
+
+    def expected(c: int) -> list[tuple[str, ...]]:
+        return chunk_keys(draw_samples(plan.seed, c * size, min(samples, (c + 1) * size),
+                                       dist), names)
+
+    paths = verified_chunks(out, n_chunks, rows, expected)
     todo = [c for c in range(n_chunks) if c not in paths]
     token = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
     base = {k: config[k] for k in ("robot", "scenario", "gains", "options", "w", "seed",
@@ -217,6 +223,7 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
         stream = run_dask(tasks(), plan.dask_address)
     done = n_chunks - len(todo)
     computed = computed_samples = 0
+    simulated = 0.0
     log.info("sweep: %d samples in %d chunks (%d on disk) with %s", samples, n_chunks, done,
              plan.executor)
     with contextlib.closing(stream):
@@ -228,6 +235,7 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
             done += 1
             computed += 1
             computed_samples += len(chunk_rows) // len(names)
+            simulated = time.perf_counter() - t_start
             if progress is not None:
                 progress(done, n_chunks, chunk)
 
@@ -250,4 +258,4 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
     return SweepSummary(out_dir=out, samples=samples, chunks=n_chunks, computed=computed,
                         controllers=tuple(names), stats=summary["controllers"], files=files,
                         elapsed=time.perf_counter() - t_start, executor=plan.executor,
-                        computed_samples=computed_samples)
+                        computed_samples=computed_samples, simulated=simulated)
