@@ -118,8 +118,10 @@ def test_sweep_writes_every_sample_and_a_consistent_summary(reference):
         assert (out / name).stat().st_size > 0
     names = sorted(p.name for p in (out / "chunks").iterdir())
     assert [n[:11] for n in names] == [f"chunk-{c:05d}" for c in range(4)]
-    for name in names:  # each named after the checksum of its bytes
-        digest = hashlib.sha256((out / "chunks" / name).read_bytes()).hexdigest()[:32]
+    key = json.loads((out / "sweep.json").read_text())["digest"]
+    for name in names:  # each named after the checksum of the sweep's digest and its bytes
+        digest = hashlib.sha256(f"{key}\n".encode() + (out / "chunks" / name).read_bytes()
+                                ).hexdigest()[:32]
         assert name == f"{name[:11]}-{digest}.csv"
     rows = list(read_samples(out / "samples.csv"))
     assert len(rows) == 10 * 3

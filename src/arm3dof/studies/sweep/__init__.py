@@ -53,11 +53,24 @@ with its locked joints, the scenario's table, controller names, gain tables, the
 range and the seed) and returns plain rows, so any executor pickles it cheaply; a worker
 loads the robot once and caches it. At most ``2 × workers`` tasks are in flight; each
 finished chunk is written at once, atomically, to ``out_dir/chunks/chunk-NNNNN-<sum>.csv``
-(``<sum>``: the first 128 bits of the SHA-256 of its bytes), and its rows are dropped. A
-sweep interrupted part-way keeps its finished chunks; ``resume`` verifies each one (its
-checksum and its row count: a damaged chunk is removed, with a warning, and computed
-again) and skips the good ones (the sweep's configuration is stored in ``sweep.json`` and
-must match), and the final ``samples.csv`` must hold every sample.
+(``<sum>``: the first 128 bits of the SHA-256 of ``sweep.json``'s digest, a newline and the
+chunk's bytes), and its rows are dropped. A sweep interrupted part-way keeps its finished
+chunks; ``resume`` verifies each one (its checksum, its row count and its content: the
+columns, each row's sample, controller and drawn parameters, flags and numbers; a chunk
+that fails is removed, with a one-line warning saying why, and computed again) and skips
+the good ones, and the final ``samples.csv`` must hold every sample.
+
+A resume continues only what was started: ``sweep.json`` records everything the numbers
+depend on (the robot's model digest, the resolved scenario, controllers and plug-in file
+digests, gains, options, samples, seed, chunks, distributions, the arm3dof, NumPy and
+Pinocchio versions) and its own digest (:mod:`~arm3dof.studies.sweep.config`); a file
+edited by hand, a URDF or plug-in file changed since, or a call with other settings is
+refused in one line naming what differs. ``resume_sweep`` and ``sweep --resume`` import a
+plug-in named in ``sweep.json`` only when the user names it again or trusts the sweep's
+plug-ins (:mod:`~arm3dof.studies.sweep.plugins`): a directory someone sent is data, not
+code. A sweep's work is bounded before it starts
+(:func:`~arm3dof.studies.sweep.plan.check_work`: RK4 steps of the whole sweep, recorded
+values per chunk, each refusal with its estimate).
 Results depend neither on the executor nor on the chunk size: every run of a batch is
 computed independently of the others, so the same seed gives byte-identical files (a
 resume still insists on the stored chunk size, which names the chunk files).

@@ -13,17 +13,59 @@ from collections.abc import Generator, Iterator
 from typing import Any
 
 from ...exceptions import ConfigError
+from . import chunk as _chunk
 from .chunk import run_chunk
 
-__all__ = ["EXECUTORS", "Results", "run_dask", "run_inprocess", "run_processes"]
+__all__ = ["EXECUTORS", "Results", "checked_chunk", "run_dask", "run_inprocess",
+           "run_processes"]
 
 EXECUTORS = ("inprocess", "processes", "dask")
 Results = Generator[tuple[int, list[list[Any]]], None, None]
 
+_CHECKED = threading.local()  # per thread: (id of the cached robot, its model's digest)
+
+
+def _robot_digest() -> str:
+    """The digest of the robot a worker thread has cached (computed once per robot)."""
+    from ...robots.fingerprint import fingerprint_digest
+
+    cached = getattr(_chunk._LOCAL, "robot", None)
+    robot = cached[1] if cached else None
+    seen = getattr(_CHECKED, "seen", None)
+    if robot is None or seen is None or seen[0] is not robot:
+        digest = fingerprint_digest(robot.model, limits=True) if robot is not None else ""
+        _CHECKED.seen = (robot, digest)
+    return _CHECKED.seen[1]
+
+
+def checked_chunk(task: dict[str, Any]) -> list[list[Any]]:
+    """:func:`~arm3dof.studies.sweep.chunk.run_chunk` on a robot whose model has the
+    sweep's digest (``task["robot_model"]``): a worker's cached robot loaded from a URDF
+    since edited is loaded again, and a worker whose file at that path holds another model
+    (another machine of a Dask cluster) refuses the chunk instead of simulating another
+    arm.
+
+    Raises:
+        ConfigError: the robot this worker loads has another model than the sweep's.
+    """
+    want = task.get("robot_model")
+    if want is not None:
+        _chunk.robot_from_spec(task["robot"])
+        if _robot_digest() != want:
+            _chunk._LOCAL.robot = None  # a stale cache: load the file again
+            _chunk.robot_from_spec(task["robot"])
+            if _robot_digest() != want:
+                spec = task["robot"]
+                raise ConfigError(f"sweep: the robot {spec.get('urdf', spec.get('name'))} "
+                                  "loads another model here than the sweep started with "
+                                  "(masses, inertias, kinematics, limits or friction); a "
+                                  "sweep's chunks must simulate one arm")
+    return run_chunk(task)
+
 
 def run_inprocess(tasks: Iterator[dict[str, Any]]) -> Results:
     for task in tasks:
-        yield task["chunk"], run_chunk(task)
+        yield task["chunk"], checked_chunk(task)
 
 
 def _ignore_sigint() -> None:
@@ -74,7 +116,7 @@ def run_processes(tasks: Iterator[dict[str, Any]],
                 if task is None:
                     return
                 with _sigint_ignored():  # submit starts the worker processes
-                    pending[pool.submit(run_chunk, task)] = task["chunk"]
+                    pending[pool.submit(checked_chunk, task)] = task["chunk"]
 
         fill()
         while pending:
@@ -120,7 +162,7 @@ def run_dask(tasks: Iterator[dict[str, Any]],
             task = next(tasks, None)
             if task is None:
                 return None
-            fut = client.submit(run_chunk, task, pure=False,
+            fut = client.submit(checked_chunk, task, pure=False,
                                 key=f"arm3dof-sweep-{task['token']}-{task['chunk']}")
             pending[fut.key] = task["chunk"]
             futures.append(fut)

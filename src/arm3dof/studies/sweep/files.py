@@ -54,9 +54,12 @@ NEWLINE = b"\n"
 _CHUNK_NAME = re.compile(r"^chunk-(\d{5,})-([0-9a-f]{32})\.csv$")
 
 
-def _digest(data: bytes) -> str:
-    """The checksum in a chunk file's name: SHA-256 of its bytes, the first 128 bits."""
-    return hashlib.sha256(data).hexdigest()[:32]
+def _digest(data: bytes, key: str = "") -> str:
+    """The checksum in a chunk file's name: the first 128 bits of the SHA-256 of the
+    sweep's digest (``key``: ``sweep.json``'s ``digest``, then a newline) and the file's
+    bytes, so a chunk is checked both whole and as this sweep's (a chunk of a sweep with
+    other settings, or one left from before ``sweep.json`` was rewritten, does not match)."""
+    return hashlib.sha256((f"{key}\n".encode() if key else b"") + data).hexdigest()[:32]
 
 
 def _chunk_files(out_dir: Path, chunk: int) -> list[Path]:
@@ -119,11 +122,12 @@ def _content_problem(data: bytes, keys: Sequence[tuple[str, ...]]) -> str | None
 
 def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int],
                     expected: Callable[[int], Sequence[tuple[str, ...]]] | None = None,
-                    ) -> dict[int, Path]:
+                    key: str = "") -> dict[int, Path]:
     """The chunk files on disk that are what the sweep wrote: the checksum in the name
-    matches the bytes, the file holds the chunk's ``rows[c]`` rows and (with ``expected``,
-    ``c`` -> :func:`chunk_keys` of the chunk) its content is the chunk's: the columns, each
-    row's sample index, controller and drawn parameters, flags 0/1 and numbers. Any other
+    matches the bytes and the sweep's ``key`` (:func:`_digest`), the file holds the
+    chunk's ``rows[c]`` rows and (with ``expected``, ``c`` -> :func:`chunk_keys` of the
+    chunk) its content is the chunk's: the columns, each row's sample index, controller
+    and drawn parameters, flags 0/1 and numbers. Any other
     chunk file (damaged, truncated, of another sweep or seed, without a checksum) is
     removed with a one-line warning saying why, so that its chunk is recomputed."""
     out: dict[int, Path] = {}
@@ -137,8 +141,9 @@ def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int],
                 data, why = b"", exc.strerror or str(exc)
             if why is None and (m is None or int(m.group(1)) != c):
                 why = "its name has no checksum"
-            elif why is None and _digest(data) != m.group(2):  # type: ignore[union-attr]
-                why = "its bytes do not match the checksum in its name"
+            elif why is None and _digest(data, key) != m.group(2):  # type: ignore[union-attr]
+                why = ("its bytes do not match the checksum in its name, or it was written "
+                       "by a sweep with other settings")
             elif why is None and data.count(b"\n") != rows[c] + 1:
                 why = f"it has {data.count(NEWLINE) - 1} rows, not {rows[c]}"
             elif why is None and c not in out and expected is not None:
@@ -148,6 +153,13 @@ def verified_chunks(out_dir: Path, chunks: int, rows: Sequence[int],
                 continue
             log.warning("sweep: %s is not a chunk this sweep wrote (%s); it is removed and "
                         "the chunk computed again", path, why or "a second copy")
+            with contextlib.suppress(OSError):
+                path.unlink()
+    kept = set(out.values())
+    for path in sorted((out_dir / "chunks").glob("chunk-*.csv")):
+        if path not in kept:  # beyond the sweep's chunks (another chunk size, another sweep)
+            log.warning("sweep: %s is not a chunk this sweep wrote (its number is beyond "
+                        "the sweep's %d chunks); it is removed", path, chunks)
             with contextlib.suppress(OSError):
                 path.unlink()
     return out
@@ -216,11 +228,12 @@ def _columns(chunks: Sequence[Path],
 
 
 
-def _write_chunk(out: Path, chunk: int, rows: list[list[Any]]) -> Path:
-    """Write a chunk atomically, the checksum of its bytes in its name; any other file of
-    that chunk (a damaged one being replaced) is removed after."""
+def _write_chunk(out: Path, chunk: int, rows: list[list[Any]], key: str = "") -> Path:
+    """Write a chunk atomically, the checksum of the sweep's ``key`` and its bytes in its
+    name (:func:`_digest`); any other file of that chunk (a damaged one being replaced) is
+    removed after."""
     data = _csv_text(rows).encode("utf-8")
-    path = out / "chunks" / f"chunk-{chunk:05d}-{_digest(data)}.csv"
+    path = out / "chunks" / f"chunk-{chunk:05d}-{_digest(data, key)}.csv"
     atomic_write_bytes(path, data)
     for other in _chunk_files(out, chunk):
         if other != path:

@@ -11,7 +11,8 @@ from typing import Any
 
 from ...exceptions import ConfigError
 from ...robots.fingerprint import fingerprint_digest
-from .chunk import robot_from_spec, scenario_from_spec
+from ...robots.robot import Robot
+from .chunk import scenario_from_spec
 from .config import differences, read_config
 from .draws import Distributions
 from .plan import SweepPlan, plan_sweep
@@ -32,6 +33,17 @@ def stored_config(out_dir: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"--resume {out_dir}: no sweep there (no sweep.json)")
     return read_config(path)
+
+
+def _fresh_robot(spec: dict[str, Any]) -> Robot:
+    """The robot a stored robot spec names, loaded from its file now (not a worker's cache:
+    the file may have changed since)."""
+    from ...robots import load_robot
+
+    if "name" in spec:
+        return load_robot(spec["name"], lock_joints=spec["lock_joints"])
+    return load_robot(urdf=spec["urdf"], package_dirs=spec["package_dirs"],
+                      lock_joints=spec["lock_joints"])
 
 
 def plan_from_directory(out_dir: str | Path, *, executor: str = "inprocess",
@@ -61,7 +73,7 @@ def plan_from_directory(out_dir: str | Path, *, executor: str = "inprocess",
     check_plugins(config["sources"], config["plugins"], controllers, trust_plugins,
                   str(out_dir))
     try:
-        robot = robot_from_spec(config["robot"])
+        robot = _fresh_robot(config["robot"])
         if fingerprint_digest(robot.model, limits=True) != config["robot_model"]:
             spec = config["robot"]
             raise ConfigError(

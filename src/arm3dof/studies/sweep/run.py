@@ -203,11 +203,11 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
         return chunk_keys(draw_samples(plan.seed, c * size, min(samples, (c + 1) * size),
                                        dist), names)
 
-    paths = verified_chunks(out, n_chunks, rows, expected)
+    paths = verified_chunks(out, n_chunks, rows, expected, key=config["digest"])
     todo = [c for c in range(n_chunks) if c not in paths]
     token = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
-    base = {k: config[k] for k in ("robot", "scenario", "gains", "options", "w", "seed",
-                                   "distributions")}
+    base = {k: config[k] for k in ("robot", "robot_model", "scenario", "gains", "options",
+                                   "w", "seed", "distributions")}
     base["controllers"] = config["sources"]  # the specs a worker loads the classes by
 
     def tasks() -> Iterator[dict[str, Any]]:
@@ -231,7 +231,7 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
             if len(chunk_rows) != rows[chunk]:
                 raise ConfigError(f"sweep: chunk {chunk} came back with {len(chunk_rows)} "
                                   f"rows, not {rows[chunk]}")
-            paths[chunk] = _write_chunk(out, chunk, chunk_rows)
+            paths[chunk] = _write_chunk(out, chunk, chunk_rows, key=config["digest"])
             done += 1
             computed += 1
             computed_samples += len(chunk_rows) // len(names)
