@@ -75,12 +75,11 @@ def chunk_keys(samples: Iterable[Any], names: Sequence[str]) -> list[tuple[str, 
     """The first :data:`KEY_COLUMNS` fields of each row of a chunk, as its file writes them:
     per sample (a :class:`~arm3dof.studies.sweep.draws.Sample`), per controller ``names``."""
     out: list[tuple[str, ...]] = []
-    for s in samples:
+    for s in samples:  # as _csv_text writes them: repr of a float (never quoted), str of an int
         c = s.change
-        head = (str(s.index),)
-        tail = tuple(_csv_text([[c.payload, c.mass_scale, c.friction_scale, s.noise_seed]],
-                               header=False).rstrip("\n").split(","))
-        out.extend((*head, name, *tail) for name in names)
+        fields = (repr(float(c.payload)), repr(float(c.mass_scale)),
+                  repr(float(c.friction_scale)), str(int(s.noise_seed)))
+        out.extend((str(int(s.index)), name, *fields) for name in names)
     return out
 
 
