@@ -299,7 +299,7 @@ def _edits():
         ("mass-range", sub("distributions", "mass_scale", [0.8]), True, "distributions"),
         ("chunk-zero", setk("chunk_size", 0), True, "chunk_size must be >= 1"),
         ("plugins-list", setk("plugins", []), True, "plugins has the wrong type"),
-        ("old-format", setk("format", 1), True, "another version of arm3dof"),
+        ("old-format", setk("format", 1), True, "a sweep in another format (1, not 2"),
         ("version", setk("arm3dof", "0.0.1"), True, "the arm3dof version"),
         ("numpy", sub("libraries", "numpy", "1.0.0"), True, "NumPy or Pinocchio version"),
         ("robot-digest", setk("robot_model", "0" * 64), True, "another model"),
@@ -322,6 +322,56 @@ def test_an_edited_sweep_json_is_one_line(builtin_sweep, edit, redigest, words):
     line = _one_line_error(*cli([*BASE, "--resume", str(part)])[::2])
     assert words in line
     assert _snapshot(part) == before
+
+
+def _mutations(config: dict, rng) -> list[tuple[str, object]]:
+    """Every path of the configuration (dicts and lists, down to the leaves)."""
+    paths: list[tuple[str, object]] = []
+
+    def walk(node, path):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                paths.append((f"{path}.{k}", (node, k)))
+                walk(v, f"{path}.{k}")
+        elif isinstance(node, list):
+            for i, v in enumerate(node):
+                paths.append((f"{path}[{i}]", (node, i)))
+                walk(v, f"{path}[{i}]")
+
+    walk(config, "")
+    return paths
+
+
+def test_any_edit_of_sweep_json_is_one_line_or_a_plan(builtin_sweep):
+    """Seeded random edits of every kind (a key removed, a value of another type, a number
+    out of range) at random places, the digest recomputed as a forger would: planning the
+    resume either works or raises ConfigError (one line) — never another exception."""
+    import random
+
+    from arm3dof.studies.sweep import plan_from_directory
+
+    _, part = builtin_sweep
+    pristine = json.loads((part / "sweep.json").read_text())
+    rng = random.Random(21)
+    values = [None, True, -1, 0, 1e308, -1e-300, "x", "", [], [1.0], {}, {"a": 1}, 2**70]
+    outcomes = {"refused": 0, "planned": 0}
+    for _ in range(60):
+        config = json.loads(json.dumps(pristine))
+        paths = [p for p in _mutations(config, rng) if p[0] != ".digest"]
+        _, (node, key) = rng.choice(paths)
+        if rng.random() < 0.3 and isinstance(node, dict):
+            del node[key]
+        else:
+            node[key] = rng.choice(values)
+        _write_config(part, config)
+        try:
+            plan_from_directory(part)
+        except ConfigError as exc:
+            assert "\n" not in str(exc)
+            outcomes["refused"] += 1
+        else:
+            outcomes["planned"] += 1
+    assert outcomes["refused"] > 30
 
 
 @pytest.mark.parametrize("what", ["seed", "scenario", "gains", "controllers", "samples"])

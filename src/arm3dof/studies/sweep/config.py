@@ -121,10 +121,9 @@ def check_stored(config: Any, path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not a sweep's configuration (a JSON "
                           f"{type(config).__name__}, not an object); start a new sweep")
     if "format" in config and config["format"] != FORMAT:
-        raise ConfigError(f"{path}: written by another version of arm3dof "
-                          f"({config.get('arm3dof', 'unknown')!s:.40}, format "
-                          f"{config['format']!s:.20}); finish it with that version or start "
-                          "a new sweep")
+        raise ConfigError(f"{path}: a sweep in another format ({config['format']!s:.20}, "
+                          f"not {FORMAT}; arm3dof {config.get('arm3dof', 'unknown')!s:.40}); "
+                          "finish it with the arm3dof that started it, or start a new sweep")
     problem = _shape_problem(config)
     if problem is not None:
         raise ConfigError(f"{path}: not a sweep's configuration ({problem}); start a new "

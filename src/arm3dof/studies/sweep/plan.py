@@ -39,8 +39,9 @@ MAX_CHUNKS = 100_000
 #: Most local worker processes (each loads NumPy and Pinocchio: about 150 MB).
 MAX_WORKERS = 64
 #: Most RK4 steps of a whole sweep, summed over its runs (samples × controllers × control
-#: steps × substeps): about 2 h in one process at the 0.65 µs per run and step the native
-#: loop takes in a batch of 64 (3-joint arm, measured), ten times that in NumPy.
+#: steps × substeps): about 2 h in one process with the native loop, at the 0.65 µs per run
+#: and step it takes in a batch of 64 (3-joint arm, measured), and about 3 days in NumPy
+#: (27–35 µs measured, when a law does not trace or nothing compiles).
 MAX_SWEEP_STEPS = 10_000_000_000
 #: Most values one chunk records per controller (samples per chunk × (control steps + 1) ×
 #: joints): a chunk's simulation holds about 150 bytes per recorded value at its peak
@@ -48,8 +49,10 @@ MAX_SWEEP_STEPS = 10_000_000_000
 MAX_CHUNK_VALUES = 10_000_000
 #: Bytes a chunk holds per recorded value at its peak (measured; for the estimates).
 BYTES_PER_VALUE = 150
-#: Seconds per run and RK4 step in a batch (native loop, measured; for the estimates).
+#: Seconds per run and RK4 step in a batch, native loop and NumPy (measured on the 2-core
+#: development machine, 3-joint arm, batches of 64–128; for the estimates).
 SECONDS_PER_STEP = 0.65e-6
+SECONDS_PER_STEP_NUMPY = 30e-6
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,8 @@ def check_work(samples: int, controllers: int, steps: int, substeps: int, chunk:
         raise ConfigError(
             f"{samples} samples × {controllers} controllers × {steps} control steps × "
             f"{substeps} substeps is {_count(total)} RK4 steps, about "
-            f"{_duration(total * SECONDS_PER_STEP)} in one process; at most "
+            f"{_duration(total * SECONDS_PER_STEP)} in one process with the native loop "
+            f"({_duration(total * SECONDS_PER_STEP_NUMPY)} in NumPy); at most "
             f"{_count(MAX_SWEEP_STEPS)} are allowed (fewer samples or controllers, a larger "
             "h or a shorter run)")
     values = int(chunk) * (int(steps) + 1) * int(joints)

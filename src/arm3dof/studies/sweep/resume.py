@@ -93,7 +93,9 @@ def plan_from_directory(out_dir: str | Path, *, executor: str = "inprocess",
                           workers=workers, dask_address=dask_address,
                           chunk_size=config["chunk_size"], distributions=dist,
                           gains=config["gains"], controller_options=options)
-    except (KeyError, TypeError, AttributeError, IndexError) as exc:
+    except ConfigError:
+        raise
+    except (KeyError, TypeError, AttributeError, IndexError, ValueError, OverflowError) as exc:
         raise ConfigError(f"{Path(out_dir) / 'sweep.json'}: not a sweep's configuration "
                           f"({type(exc).__name__}: {exc}); start a new sweep") from None
     diff = differences(config, plan.config)
