@@ -593,3 +593,26 @@ def test_the_summary_throughput_excludes_the_summary_and_plots(tmp_path):
         duration=0.3), ["smc"], 4, 0, tmp_path / "t", chunk_size=2, resume=True)
     assert again.computed_samples == 0 and again.simulated == 0
     assert again.throughput != again.throughput  # NaN: nothing simulated
+
+
+def test_a_urdf_edited_between_two_sweeps_in_one_process_is_loaded_again(tmp_path):
+    """A worker caches its robot by spec (the URDF's path); an edited file at that path was
+    simulated from the cache, the old arm under the new model's digest. Each chunk now
+    checks its worker's robot against the sweep's model digest and loads it again."""
+    sc = load_scenario("step").with_options(duration=0.3)
+    urdf = _urdf_with_mass(tmp_path, "5.0")
+    run_sweep(load_robot(urdf=urdf), sc, ["smc"], 4, 0, tmp_path / "a", chunk_size=2)
+    text = urdf.read_text()
+    cut = text.rindex('<mass value="5.0"/>')  # the last link's: it moves with every joint
+    urdf.write_text(text[:cut] + '<mass value="1.0"/>' + text[cut + len('<mass value="5.0"/>'):])
+    edited = run_sweep(load_robot(urdf=urdf), sc, ["smc"], 4, 0, tmp_path / "b",
+                       chunk_size=2)
+    fresh_dir = tmp_path / "fresh"
+    fresh_dir.mkdir()
+    other = fresh_dir / "otherarm.urdf"  # never loaded before: no cache
+    shutil.copy(urdf, other)
+    fresh = run_sweep(load_robot(urdf=other), sc, ["smc"], 4, 0, tmp_path / "c",
+                      chunk_size=2)
+    first = (tmp_path / "a" / "samples.csv").read_bytes()
+    assert edited.files["samples.csv"].read_bytes() == fresh.files["samples.csv"].read_bytes()
+    assert edited.files["samples.csv"].read_bytes() != first
