@@ -48,9 +48,11 @@ Executors and memory
 ``executor="inprocess"`` runs the chunks in order in this process; ``"processes"`` on a
 ``ProcessPoolExecutor`` (``spawn`` context) of ``workers`` processes; ``"dask"`` on a Dask
 cluster (``distributed.Client(dask_address)``, or a ``LocalCluster``/``Client`` passed
-in). A task is the top-level :func:`run_chunk` on plain data (robot name or URDF path
-with its locked joints, the scenario's table, controller names, gain tables, the sample
-range and the seed) and returns plain rows, so any executor pickles it cheaply; a worker
+in). A task is the top-level :func:`run_chunk` (through
+:func:`~arm3dof.studies.sweep.executors.checked_chunk`, which first checks that the worker's
+robot has the sweep's model digest) on plain data (robot name or URDF path with its locked
+joints, the scenario's table, controller names, gain tables, the sample range and the seed)
+and returns plain rows, so any executor pickles it cheaply; a worker
 loads the robot once and caches it. At most ``2 × workers`` tasks are in flight; each
 finished chunk is written at once, atomically, to ``out_dir/chunks/chunk-NNNNN-<sum>.csv``
 (``<sum>``: the first 128 bits of the SHA-256 of ``sweep.json``'s digest, a newline and the
