@@ -31,7 +31,8 @@ COMMANDS: tuple[tuple[str, str, dict[str, str]], ...] = (
     ("run", "add_parsers", {
         "run": "simulate a scenario and write its results",
         "compare": "run several controllers side by side, beside the thesis's figures"}),
-    ("tune", "add_parser", {"tune": "tune a controller's gains by particle swarm optimisation (PSO)"}),
+    ("tune", "add_parser", {
+        "tune": "tune a controller's gains by particle swarm optimisation (PSO)"}),
     ("check", "add_parser", {"check": "cross-check Pinocchio against the closed-form model"}),
     ("certify", "add_parser", {
         "certify": "check a sliding-mode law's gains against the stability theory"}),
