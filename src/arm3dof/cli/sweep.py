@@ -44,9 +44,9 @@ def _range(text: str) -> tuple[float, float]:
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add ``arm3dof sweep`` to the command's subparsers."""
-    from ..scenarios import available_scenarios, load_scenario
+    from ..scenarios import closed_loop_scenarios
 
-    closed_loop = [s for s in available_scenarios() if not load_scenario(s).open_loop]
+    closed_loop = closed_loop_scenarios()
     p = sub.add_parser(
         "sweep", help="Monte-Carlo robustness sweep: uncertain plants, every controller",
         description="Draw N uncertain plants (payload at the tool, link-mass scale, friction "
