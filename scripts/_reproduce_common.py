@@ -15,11 +15,11 @@ from matplotlib.figure import Figure
 from arm3dof import load_gains, load_robot, load_scenario, simulate
 from arm3dof.controllers import CONTROLLERS, OpenLoop, get_controller
 from arm3dof.metrics import run_metrics
-from arm3dof.model import analytic as an
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.perturbations import Friction
 from arm3dof.scenarios import Scenario
 from arm3dof.simulate import SimResult
+from arm3dof.thesis import analytic as an
 from arm3dof.viz.plots import save_figure
 
 THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}

@@ -34,8 +34,8 @@ from matplotlib.figure import Figure
 
 from arm3dof import load_gains, simulate
 from arm3dof.controllers import CONTROLLERS, get_controller
-from arm3dof.model import analytic as an
 from arm3dof.simulate import SimResult
+from arm3dof.thesis import analytic as an
 from arm3dof.viz.plots import plot_positions, plot_torques
 
 THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
@@ -109,7 +109,7 @@ def section_schemes(base: StepRuns, hst: HStudy) -> list[str]:
     for k, v in SCHEMES.items():
         add(f"- **{k}**: {v}")
     add("")
-    add(f"Schemes B–D use the closed-form model of `arm3dof.model.analytic` in a plant class "
+    add(f"Schemes B–D use the closed-form model of `arm3dof.thesis.analytic` in a plant class "
         f"local to this script; evaluated per stage it matches the Pinocchio plant to "
         f"{dev_analytic:.1e} rad over the STSMC step.\n")
     add("Largest |ours − thesis| over the three joints:\n")

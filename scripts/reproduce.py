@@ -13,7 +13,7 @@ a rerun with nothing changed is byte-identical.
 Two plant variants are implemented locally, in scripts/_reproduce_common.py (nothing in
 arm3dof is changed):
 
-* ``AppendixPlant``: the closed-form point-mass model (arm3dof.model.analytic), optionally with
+* ``AppendixPlant``: the closed-form point-mass model (arm3dof.thesis.analytic), optionally with
   M, C, G and/or the friction evaluated once per control step, as the appendix code does
   (it computes MI, B, G and Fv at the sample and passes them to ``fun`` as globals), and
   optionally with the thesis's printed G (3.57).

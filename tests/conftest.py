@@ -7,8 +7,8 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from arm3dof.model.analytic import ArmParams
 from arm3dof.robots import Robot, load_robot
+from arm3dof.thesis.analytic import ArmParams
 
 #: The bundled thesis arms and the parameters of their closed-form model.
 THESIS_PARAMS: dict[str, ArmParams] = {

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from arm3dof.model import analytic
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.robots import load_robot
+from arm3dof.thesis import analytic
 
 TOL = 1e-10  # relative, SPEC/issue 2
 

@@ -20,8 +20,8 @@ from _cli import cli
 from arm3dof import load_robot, load_scenario, run_experiment
 from arm3dof.controllers import ASTA, CONTROLLERS, CTC, ISTSMC, STSMC, get_controller
 from arm3dof.controllers.istsmc import implicit_twist
-from arm3dof.model import analytic
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.thesis import analytic
 
 NEW = ("ctc", "asta", "istsmc")
 Q = np.array([[5.0, 1.0, 1.0], [5.4, 0.3, 2.2]])

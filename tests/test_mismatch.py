@@ -14,8 +14,6 @@ from arm3dof.cli.common import add_mismatch_arguments, plant_overrides
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError
 from arm3dof.metrics import cost_j, iae
-from arm3dof.model import analytic
-from arm3dof.model.analytic import ArmParams
 from arm3dof.model.batch import PlantBatch, stack_models
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import (
@@ -28,6 +26,8 @@ from arm3dof.perturbations import Disturbance, Friction, Noise, Pulse
 from arm3dof.robots import load_robot
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate
+from arm3dof.thesis import analytic
+from arm3dof.thesis.analytic import ArmParams
 
 
 @pytest.fixture(scope="module")

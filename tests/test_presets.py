@@ -113,12 +113,11 @@ def test_gains_are_fresh_copies():
 
 
 def test_the_library_has_no_static_import_of_the_thesis_package():
-    """Outside arm3dof/thesis/ nothing imports it (the registry names it as a string); the
-    one exception is the compat re-export model/analytic.py."""
+    """Outside arm3dof/thesis/ nothing imports it (the registry names it as a string)."""
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
         rel = path.relative_to(PACKAGE)
-        if rel.parts[0] == "thesis" or rel == Path("model/analytic.py"):
+        if rel.parts[0] == "thesis":
             continue
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ImportFrom):

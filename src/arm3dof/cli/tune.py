@@ -135,16 +135,17 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
               "may lie outside it (widen it with --bounds FILE)", file=sys.stderr)
     print("\ntuned:")
     print(metrics_table(run.tuned))
-    if run.thesis is not None:
-        print("\nwith the thesis's gains:")
-        print(metrics_table(run.thesis))
+    if run.published is not None:
+        print(f"\nwith the {run.preset_label}'s gains:")
+        print(metrics_table(run.published))
     elif run.default_cost is not None:
         print(f"\ndefault gains: J = {run.default_cost:.6g} (w = {cfg.w:g}), tuned: "
               f"{best} (no published preset for {cls.name} on {sc.robot.name})")
     print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {sc.scenario.name} --controller "
           f"{cls.source} --gains {out / 'gains.toml'}), " + ", ".join(run.files[1:]))
     if not (args.plots or args.report):
-        over = ("the thesis gains'" if run.thesis is not None else "the default gains'"
+        over = (f"the {run.preset_label} gains'" if run.published is not None
+                else "the default gains'"
                 if run.default_cost is not None else "")
         print("  (--plots also draws the convergence" + (
             f" and the tuned response over {over})" if over else " and the tuned response)"))

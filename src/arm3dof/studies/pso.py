@@ -38,6 +38,7 @@ from ..exceptions import ConfigError
 from ..metrics import cost_j
 from ..model.dynamics import Dynamics
 from ..outputs.atomic import atomic_write_bytes
+from ..presets import preset_for
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate, simulate_cost
@@ -131,7 +132,7 @@ class Objective:
         self.scenario = self.setup.scenario
         self.n = robot.nv
         # the thesis's PSO vector shares PID's gains; any other arm gets per-joint gains
-        self.per_joint = not robot.is_thesis_arm()
+        self.per_joint = preset_for(robot) is None
         self.wrap = robot.wrap_mask()
         self.backend = backend
         self.threads = threads

@@ -35,6 +35,7 @@ from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, write_csv
 from ..outputs.lock import locked
 from ..outputs.manifest import build_manifest, controller_record
+from ..presets import preset_for
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import control_steps
@@ -117,8 +118,8 @@ class TuningRun:
 
     Attributes:
         out: its directory. result: the PSO result (best gains, cost, history).
-        tuned: the scenario run with the best gains. thesis: with the thesis's gains (the
-            law's preset on the thesis arm), or None.
+        tuned: the scenario run with the best gains. published: with the gains of the
+            arm's preset for the law (:func:`arm3dof.presets.preset_for`), or None.
         on_bounds: ``(gain, entry index from 0, "lower" | "upper")`` of the best gains that
             sit on a bound of the search box (the optimum may lie outside it);
             :func:`bound_words` names them.
@@ -126,19 +127,21 @@ class TuningRun:
         front: with several objectives, the Pareto front (its knee is gains.toml).
         violation: with ``certified``, how far the written gains are outside the certified
             region (0: inside).
-        default_cost: off the thesis's preset, J of the law's default gains as the swarm
-            measures it (what the tuned J compares with), or None.
+        default_cost: where the arm's preset has no gains for the law, J of the law's
+            default gains as the swarm measures it (what the tuned J compares with), or None.
+        preset_label: the label of the preset ``published`` ran with ("" without one).
     """
 
     out: Path
     result: TuneResult
     tuned: Experiment
-    thesis: Experiment | None
+    published: Experiment | None
     on_bounds: tuple[tuple[str, int, str], ...]
     files: tuple[str, ...]
     front: Front | None = None
     violation: float | None = None
     default_cost: float | None = None
+    preset_label: str = ""
 
 
 def _bounds(spec: Any, cls: type[Controller], setup: ResolvedScenario,
@@ -219,7 +222,7 @@ def plan_tuning(
             raise ConfigError(f"a swarm of {value} particles is too large; at most {top}")
     if w is not None and not (isinstance(w, int | float) and math.isfinite(w) and w >= 0):
         raise ConfigError(f"the torque weight w must be a finite number >= 0, got {w}")
-    per_joint = not robot.is_thesis_arm()
+    per_joint = preset_for(robot) is None
     lower, upper = _bounds(bounds, cls, setup, per_joint)
     expected = cls.vector_size(robot.nv, per_joint)
     if lower.shape != (expected,) or upper.shape != (expected,):
@@ -408,13 +411,14 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
     rows = {"tuned": tuned.metrics[name].as_dict()}
-    thesis = defaults = None  # the reference runs (defaults: only drawn, --plots)
-    if plan.cls.thesis_gains is not None and plan.setup.robot.is_thesis_arm():
-        thesis = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
-                                on_divergence="mark", **opts)
-        rows["thesis_gains"] = thesis.metrics[name].as_dict()
+    published = defaults = None  # the reference runs (defaults: only drawn, --plots)
+    preset = preset_for(plan.setup.robot)
+    if preset is not None and preset.gains(name) is not None:
+        published = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
+                                   on_divergence="mark", **opts)
+        rows["thesis_gains"] = published.metrics[name].as_dict()  # the key report reads
     default_cost = None
-    if thesis is None:  # no preset here: the law's default gains are what J compares with
+    if published is None:  # no preset here: the law's default gains are what J compares with
         default_cost = _default_cost(plan, objective)
         if plots and default_cost is not None:
             defaults = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
@@ -426,8 +430,8 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
 
         label = plan.cls.display_name()
         runs = {f"{label} · tuned": tuned.results[name]}
-        if thesis is not None:
-            runs[f"{label} · thesis's gains"] = thesis.results[name]
+        if published is not None and preset is not None:
+            runs[f"{label} · {preset.label}'s gains"] = published.results[name]
         elif defaults is not None:
             runs[f"{label} · default gains"] = defaults.results[name]
         figures = [p.name for p in write_figure_set(runs, out)]
@@ -450,8 +454,9 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
 
         write_report(out)
         files.append("report.html")
-    return TuningRun(out, result, tuned, thesis, _on_bounds(plan, result.vector),
-                     tuple(files), front, violation, default_cost)
+    return TuningRun(out, result, tuned, published, _on_bounds(plan, result.vector),
+                     tuple(files), front, violation, default_cost,
+                     preset.label if published is not None and preset is not None else "")
 
 
 def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
@@ -473,7 +478,7 @@ def _write_front(plan: TuningPlan, objective: StudyObjective,
     from ..viz.plots import save_figure
 
     front = pareto_front(np.vstack(objective.archive), plan.config.objectives)
-    per_joint = not plan.setup.robot.is_thesis_arm()
+    per_joint = preset_for(plan.setup.robot) is None
     layout = plan.cls.vector_layout(plan.setup.robot.nv, per_joint)
     columns = [f"{g}{j + 1}" if size > 1 else g for g, size in layout for j in range(size)]
     write_front(front, out / "pareto.csv", columns)
