@@ -15,10 +15,12 @@ import pytest
 from _cli import cli
 from arm3dof import __version__, load_gains, load_robot, load_scenario
 from arm3dof.cli.common import Progress
-from arm3dof.controllers import CONTROLLERS
+from arm3dof.presets import get_preset
 from arm3dof.studies.experiment import run_experiment
 
-THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
+#: The thesis's step figures (Tables 5.3–5.15): controller -> metric -> per joint.
+REPORTED = {n: get_preset("thesis").reported(n, "step")["metrics"]  # type: ignore[index]
+            for n in ("pid", "smc", "stsmc")}
 
 FILES = ("trajectory.csv", "metrics.json", "manifest.json")
 
@@ -141,7 +143,7 @@ def test_compare_prints_the_thesis_table(compare_dir):
     assert len(rows) == len(expected)
     for row, (name, j, i) in zip(rows, expected, strict=True):
         ours = metrics[name]["step"][j][keys[i]]
-        theirs = THESIS_STEP[name][j][i]
+        theirs = REPORTED[name][keys[i]][j]
         assert float(row[-2]) == pytest.approx(theirs, abs=5e-5)
         if math.isnan(ours):
             assert row[-3] == "—"

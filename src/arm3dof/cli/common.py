@@ -32,6 +32,7 @@ __all__ = [
     "nonneg_float",
     "plant_overrides",
     "positive_int",
+    "reported_controllers",
     "seed",
     "warn_unused_options",
 ]
@@ -366,3 +367,14 @@ class Progress:
     def close(self) -> None:
         if self.tty and self.first is not None:
             print(file=sys.stderr)
+
+
+def reported_controllers() -> list[str]:
+    """The registered controllers a built-in preset reports figures for (the default of
+    ``compare`` and ``sweep``: the thesis's PID, SMC and STSMC)."""
+    from ..controllers import CONTROLLERS
+    from ..presets import BUILTIN_PRESETS, get_preset
+
+    reported = {n for spec in BUILTIN_PRESETS for n, c in get_preset(spec).controllers.items()
+                if c.reported}
+    return [n for n in CONTROLLERS if n in reported]

@@ -10,14 +10,14 @@ __all__ = ["add_parsers"]
 
 def cmd_robots(args: argparse.Namespace) -> int:
     from ..exceptions import Arm3dofError
-    from ..robots import available_robots, load_robot
+    from ..robots import BUNDLED_ROBOTS, available_robots, load_robot
 
     print(f"{'name':<18} {'joints':>6}  source")
     for name in available_robots():
         try:
             r = load_robot(name)
             n = str(r.nv)
-            src = "bundled" if r.is_thesis_arm() else "example-robot-data"
+            src = "bundled" if name in BUNDLED_ROBOTS else "example-robot-data"
             if r.locked_joints:
                 src += f" (locked by default: {', '.join(r.locked_joints)})"
         except Arm3dofError as exc:
@@ -28,6 +28,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 def cmd_controllers(args: argparse.Namespace) -> int:
     from ..controllers import CONTROLLERS, get_controller
+    from ..presets import available_presets, get_preset
 
     for spec in args.load or ():
         get_controller(spec)
@@ -38,9 +39,10 @@ def cmd_controllers(args: argparse.Namespace) -> int:
                           for g in cls.gain_names)
         print(f"{'':<12} gains: {gains}")
         opts = ", ".join(sorted(cls.options)) or "none"
-        thesis = "yes" if cls.thesis_gains is not None else "no"
+        presets = ", ".join(p for p in available_presets()
+                            if get_preset(p).gains(name) is not None) or "none"
         print(f"{'':<12} options: {opts} · w = {cls.cost_weight:g} · PSO iterations "
-              f"{cls.iterations} · thesis preset: {thesis}"
+              f"{cls.iterations} · presets: {presets}"
               + (f" · from {cls.source}" if cls.source != name else ""))
     return 0
 

@@ -23,6 +23,7 @@ from .common import (
     load_scenario_from,
     plant_overrides,
     playback_speed,
+    reported_controllers,
     seed,
     warn_unused_options,
 )
@@ -33,17 +34,13 @@ if TYPE_CHECKING:
 __all__ = ["add_parsers"]
 
 
-def _thesis_controllers() -> list[str]:
-    return [n for n, c in CONTROLLERS.items() if c.thesis_step is not None]
-
-
 def _run(args: argparse.Namespace, compare: bool) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir
     from ..scenarios import resolve_scenario
     from ..studies import experiment
-    from .tables import metrics_table, oscillation_table, thesis_comparison
+    from .tables import metrics_table, oscillation_table, reported_comparison
 
     robot = load_robot_from(args)
     scenario = load_scenario_from(args, args.scenario)
@@ -81,17 +78,19 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     if osc is not None:
         print()
         print(osc)
-    thesis = [n for n, c in exp.controllers.items() if c.thesis_step is not None]
-    if setup.is_thesis_step and thesis:
+    preset = setup.reported_by
+    reported = {n: r["metrics"] for n in exp.controllers
+                if preset is not None and (r := preset.reported(n, sc.name)) is not None}
+    if preset is not None and reported:
         if compare:
             print()
-            print("beside the thesis (Tables 5.3–5.15):")
-            print(thesis_comparison(exp))
+            print(f"beside the {preset.label}'s reported figures:")
+            print(reported_comparison(exp, reported, preset.label))
         else:
             parts = [f"{exp.controllers[n].display_name()} " + " / ".join(
-                f"{row[1]:.4f}" for row in exp.controllers[n].thesis_step or ()) for n in thesis]
-            print(f"the thesis reports settling times [s]: {'; '.join(parts)} "
-                  "(`arm3dof compare step` sets all figures side by side; "
+                f"{x:.4f}" for x in r["settling_time"]) for n, r in reported.items()]
+            print(f"the {preset.label} reports settling times [s]: {'; '.join(parts)} "
+                  f"(`arm3dof compare {sc.name}` sets all figures side by side; "
                   "docs/reproduction.md explains the differences)")
     out = files[0].parent
     print()
@@ -187,7 +186,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help=_controllers_help(DEFAULT_CONTROLLER))
     p.set_defaults(func=lambda args: _run(args, compare=False))
 
-    thesis = ",".join(_thesis_controllers())
+    reported = ",".join(reported_controllers())
     p = sub.add_parser(
         "compare", help="run several controllers side by side, beside the thesis's figures",
         description="Run controllers on one scenario side by side; on the thesis's step on "
@@ -197,6 +196,6 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_run_options(p)
     p.add_argument("--controllers", "--controller", dest="controllers", type=controller_list,
-                   default=_thesis_controllers(), metavar="NAME[,NAME]",
-                   help=_controllers_help(thesis))
+                   default=reported_controllers(), metavar="NAME[,NAME]",
+                   help=_controllers_help(reported))
     p.set_defaults(func=lambda args: _run(args, compare=True))

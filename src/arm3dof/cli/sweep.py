@@ -24,6 +24,7 @@ from .common import (
     load_scenario_from,
     nonneg_float,
     positive_int,
+    reported_controllers,
     seed,
     warn_unused_options,
 )
@@ -63,7 +64,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_robot_arguments(p)
     p.add_argument("--samples", type=positive_int, default=256,
                    help="number of samples N (default 256)")
-    default = [n for n, c in CONTROLLERS.items() if c.thesis_step is not None]
+    default = reported_controllers()
     p.add_argument("--controllers", "--controller", dest="controllers", type=controller_list,
                    default=None, metavar="A,B",
                    help=f"controllers, comma-separated: {', '.join(CONTROLLERS)}, all, or "
@@ -123,8 +124,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     else:
         robot = load_robot_from(args)
         scenario = load_scenario_from(args, args.scenario)
-        classes = controller_classes(args.controllers or [
-            n for n, c in CONTROLLERS.items() if c.thesis_step is not None])
+        classes = controller_classes(args.controllers or reported_controllers())
         warn_unused_options(args, classes)
         dist = sweep_study.Distributions(payload_max=args.payload_max,
                                          mass_scale=tuple(args.mass_range),

@@ -1,9 +1,10 @@
-"""The plain-text tables the commands print: per-joint metrics, the thesis's figures beside
+"""The plain-text tables the commands print: per-joint metrics, a preset's reported figures beside
 ours, and a sweep's summary."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from .common import fmt
@@ -11,7 +12,7 @@ from .common import fmt
 if TYPE_CHECKING:
     from ..studies.experiment import Experiment
 
-__all__ = ["metrics_table", "oscillation_table", "sweep_table", "thesis_comparison"]
+__all__ = ["metrics_table", "oscillation_table", "reported_comparison", "sweep_table"]
 
 
 def metrics_table(exp: Experiment) -> str:
@@ -80,24 +81,33 @@ def oscillation_table(exp: Experiment) -> str | None:
     return "\n".join([title, head, "-" * len(head), *rows])
 
 
-def thesis_comparison(exp: Experiment) -> str:
-    """This package's step figures beside the thesis's (SPEC §6), with the differences, for
-    the controllers the thesis reports (``thesis_step`` of their class)."""
-    labels = ("rise [s]", "settle [s]", "over [%]", "under [%]")
-    lines = [f"{'controller':<10} {'joint':<7} {'figure':<11} {'arm3dof':>9} {'thesis':>9} "
+def reported_comparison(exp: Experiment, reported: Mapping[str, Mapping[str, Any]],
+                        label: str) -> str:
+    """This package's step figures beside a preset's reported ones, with the differences.
+
+    Args:
+        exp: the experiment. reported: controller name -> metric name (``rise_time``,
+            ``settling_time``, ``overshoot``, ``undershoot``) -> per-joint values, as
+            :meth:`arm3dof.presets.Preset.reported` gives them. label: the preset's label
+            (the column's heading).
+    """
+    figures = (("rise [s]", "rise_time"), ("settle [s]", "settling_time"),
+               ("over [%]", "overshoot"), ("under [%]", "undershoot"))
+    lines = [f"{'controller':<10} {'joint':<7} {'figure':<11} {'arm3dof':>9} {label:>9} "
              f"{'diff':>9}"]
     lines.append("-" * len(lines[0]))
     for name, m in exp.metrics.items():
         cls = exp.controllers.get(name)
-        if cls is None or cls.thesis_step is None:
+        theirs = reported.get(name)
+        if cls is None or theirs is None:
             continue
         for j, st in enumerate(m.step):
-            ours = (st.rise_time, st.settling_time, st.overshoot, st.undershoot)
-            for i, (label, a, b) in enumerate(zip(labels, ours, cls.thesis_step[j],
-                                                  strict=True)):
+            rows = [(text, getattr(st, key), theirs[key][j]) for text, key in figures
+                    if key in theirs]
+            for i, (text, a, b) in enumerate(rows):
                 lines.append(
                     f"{cls.display_name() if j == 0 and i == 0 else '':<10} "
-                    f"{str(j + 1) if i == 0 else '':<7} {label:<11} {fmt(a):>9} {fmt(b):>9} "
+                    f"{str(j + 1) if i == 0 else '':<7} {text:<11} {fmt(a):>9} {fmt(b):>9} "
                     f"{fmt(a - b):>9}"
                 )
     return "\n".join(lines)

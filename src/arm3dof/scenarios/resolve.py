@@ -24,15 +24,13 @@ from ..actuator import Actuator
 from ..exceptions import ConfigError
 from ..model.mismatch import PlantChange, parse_plant_table, plant_friction, plant_model
 from ..perturbations import Friction
+from ..presets import Preset, preset_for
 from ..references import Ramp, Setpoints, Sine
 from ..robots.robot import Robot
 from ..sensor import Sensor
 from .scenario import Scenario
 
-__all__ = ["THESIS_STEP_SCENARIO", "ResolvedScenario", "resolve_scenario"]
-
-#: The scenario whose figures the thesis tabulates (Tables 5.3–5.15).
-THESIS_STEP_SCENARIO = "step"
+__all__ = ["ResolvedScenario", "resolve_scenario"]
 
 
 @dataclass(frozen=True)
@@ -60,11 +58,14 @@ class ResolvedScenario:
         return bool(self.scenario.robot)
 
     @property
-    def is_thesis_step(self) -> bool:
-        """Whether this is the thesis's step (its arm, its scenario, the nominal plant): the
-        run its Tables 5.3–5.15 report."""
-        return (self.robot.is_thesis_arm() and not self.adapted
-                and self.scenario.name == THESIS_STEP_SCENARIO and self.plant.is_nominal)
+    def reported_by(self) -> Preset | None:
+        """The preset whose reported figures describe this run (the preset's arm, a scenario
+        it reports as written, the nominal plant), or None — for the thesis's step, its
+        Tables 5.3–5.15."""
+        if self.adapted or not self.plant.is_nominal:
+            return None
+        preset = preset_for(self.robot)
+        return preset if preset is not None and preset.reports(self.scenario.name) else None
 
     @property
     def q0(self) -> np.ndarray:

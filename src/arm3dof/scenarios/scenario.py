@@ -18,6 +18,7 @@ import numpy as np
 from ..actuator import Actuator
 from ..exceptions import Arm3dofError, ConfigError, UnknownName
 from ..perturbations import Disturbance, Friction, Noise, Pulse
+from ..presets import preset_for
 from ..references import Ramp, Reference, Setpoints, Sine, Step
 from ..robots.robot import Robot
 from ..sensor import Sensor
@@ -166,11 +167,8 @@ class Scenario:
         disturbance. A reference that leaves the
         joint limits gives a warning.
         """
-        if (robot.is_thesis_arm() or self.robot == robot.name) and robot.nv == self.n:
-            return self
-        if robot.is_thesis_arm():
-            raise ConfigError(f"scenario {self.name!r} is for {self.n} joints; the thesis arm "
-                              f"{robot.name!r} has {robot.nv}")
+        if (self.robot == robot.name or preset_for(robot) is not None) and robot.nv == self.n:
+            return self  # written for this arm (the shipped ones: for the preset's arm)
         table = _keys(self.data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
         n = robot.nv
         start, start_label = _start_configuration(robot, table.get("start", "auto"))
