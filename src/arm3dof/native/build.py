@@ -1,8 +1,31 @@
-"""Compiling the generated closed loop: the system C compiler and a cache.
+"""Compiling the generated closed loop: the system C compiler and a cache that is trusted
+like code.
 
 A library is the generated C (:mod:`arm3dof.native.codegen`) with ``loop.c`` around it,
-compiled once and cached under ``$ARM3DOF_CACHE`` (default ``~/.cache/arm3dof``) by the
-digest of its source, so the same arm and controller configuration never compile twice.
+compiled once and cached. Its key is the SHA-256 of everything the bytes follow from and
+nothing kept by hand: the generated source, ``loop.c``, the compiler's identity (its
+resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
+
+Where: ``$ARM3DOF_CACHE`` when it is an absolute path, else ``$HOME/.cache/arm3dof`` when
+``HOME`` is an absolute path (unset: the account's home directory). An empty or relative
+``ARM3DOF_CACHE`` or ``HOME`` never means the working directory or ``/.cache``: the
+process then uses a *private temporary cache* (``mkdtemp``, mode 0700, removed at exit),
+and says so in one line on stderr. The same fallback, with the same one line, applies when
+the cache directory, a directory above it, or a file in it could let another user plant
+code (:func:`unsafe_reason`).
+
+Trust: missing directories are created mode 0700 whatever the umask. A build is compiled
+in a private temporary directory, copied to a temporary name in the cache, loaded there
+and its description checked (``a3_nv()``, ``a3_lanes()``, ``a3_problem_size()`` and the
+key it was built for, ``a3_key()``); only then is it renamed into place, with a sidecar
+file (``loop-KEY.json``) recording the key and the SHA-256 of the library's bytes. A
+cached library is loaded only when the sidecar's key and hash match its bytes (so a
+truncated file is rebuilt, never mapped: no SIGBUS) and, once loaded, its description is
+checked again before any call; a mismatch rebuilds. A failed build (the compiler fails,
+times out or writes an empty or unloadable file) is never cached. Temporary files go on
+every exit (an exception, Ctrl-C); a compiler over its time budget is killed with its
+children.
+
 Measured on the 2-core development machine: 0.3–1.2 s for the thesis arm's laws, 1.3–3.3 s
 for a 6- or 7-joint arm. A line on stderr says what is compiled and, when it is done, how
 long it took; nothing is printed when the library is cached. The compiler runs at nice 10.
@@ -10,21 +33,28 @@ long it took; nothing is printed when the library is cached. The compiler runs a
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import functools
 import hashlib
+import json
 import logging
 import os
 import shutil
+import signal
+import stat
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from pathlib import Path
 
-__all__ = ["FLAGS", "Builds", "cache_dir", "casadi_version", "compiler", "enabled"]
+from .interface import PROBLEM
+
+__all__ = ["COMPILE_SECONDS", "FLAGS", "MAX_SOURCE_BYTES", "Builds", "cache_dir",
+           "casadi_version", "compiler", "compiler_identity", "enabled", "unsafe_reason"]
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +64,12 @@ _HERE = Path(__file__).parent
 #: -march=native for this machine's vector width (the CPU is part of the cache key).
 FLAGS = ("-O2", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-shared", "-fPIC",
          "-pthread", "-w")
+#: Largest generated C source compiled [bytes] (Panda's largest law is ~0.4 MB); larger
+#: runs on the NumPy path, with one line on stderr saying why.
+MAX_SOURCE_BYTES = 32_000_000
+#: Time budget of one compilation [s] (wall, both attempts); over it the compiler is
+#: killed and the problem runs on the NumPy path.
+COMPILE_SECONDS = 300.0
 
 
 def enabled() -> bool:
@@ -41,13 +77,128 @@ def enabled() -> bool:
     return os.environ.get("ARM3DOF_NATIVE", "1") != "0"
 
 
+def _requested() -> tuple[Path | None, str]:
+    """The cache directory the environment asks for, or (None, why it cannot be used)."""
+    env = os.environ.get("ARM3DOF_CACHE")
+    if env is not None:
+        if env and os.path.isabs(env):
+            return Path(env), ""
+        return None, f"ARM3DOF_CACHE={env!r} is not an absolute path"
+    home = os.environ.get("HOME")
+    if home is None:
+        import pwd
+
+        home = pwd.getpwuid(os.getuid()).pw_dir
+    if home and os.path.isabs(home):
+        return Path(home) / ".cache" / "arm3dof", ""
+    return None, f"HOME={home!r} is not an absolute path"
+
+
+_private_dir: list[Path] = []
+_warned: set[str] = set()
+_dir_lock = threading.Lock()
+
+
+def _private() -> Path:
+    """The process's private temporary cache (made once, mode 0700, removed at exit)."""
+    if not _private_dir:
+        path = Path(tempfile.mkdtemp(prefix="arm3dof-cache-"))
+        _private_dir.append(path)
+        atexit.register(shutil.rmtree, path, True)
+    return _private_dir[0]
+
+
+def _make(path: Path) -> None:
+    """Create the missing directories of ``path``, each mode 0700 (whatever the umask)."""
+    missing = []
+    cur = path
+    while not os.path.lexists(cur) and cur != cur.parent:
+        missing.append(cur)
+        cur = cur.parent
+    for d in reversed(missing):
+        try:
+            os.mkdir(d, 0o700)
+        except FileExistsError:
+            continue
+        os.chmod(d, 0o700)
+
+
+def unsafe_reason(path: Path) -> str:
+    """Why ``path`` (an absolute directory) may not hold code this process loads, or "".
+
+    Refused: a symlink on the way owned by another user (not root); a directory on the
+    resolved way not owned by this user or root, or writable by group/others without the
+    sticky bit (``/tmp`` is fine); the cache directory itself not owned by this user,
+    writable by group/others, or not a directory.
+    """
+    uid = os.geteuid()
+    cur = Path(path.anchor)
+    for part in path.parts[1:]:
+        cur = cur / part
+        try:
+            st = os.lstat(cur)
+        except OSError as exc:
+            return f"{cur}: {exc.strerror}"
+        if stat.S_ISLNK(st.st_mode) and st.st_uid not in (uid, 0):
+            return f"{cur} is a symlink owned by another user (uid {st.st_uid})"
+    real = Path(os.path.realpath(path))
+    cur = Path(real.anchor)
+    for part in ("", *real.parts[1:]):
+        cur = cur / part if part else cur
+        try:
+            st = os.stat(cur)
+        except OSError as exc:
+            return f"{cur}: {exc.strerror}"
+        last = cur == real
+        if not stat.S_ISDIR(st.st_mode):
+            return f"{cur} is not a directory"
+        if st.st_uid != uid and (last or st.st_uid != 0):
+            return f"{cur} is owned by another user (uid {st.st_uid})"
+        if st.st_mode & 0o022 and (last or not st.st_mode & stat.S_ISVTX):
+            return f"{cur} is writable by group or others (mode {st.st_mode & 0o7777:o})"
+    return ""
+
+
+def _file_reason(path: Path) -> str:
+    """Why the existing file ``path`` may not be trusted (not a regular file of ours,
+    writable by group/others), or ""."""
+    st = os.lstat(path)
+    if not stat.S_ISREG(st.st_mode):
+        return f"{path} is not a regular file"
+    if st.st_uid != os.geteuid():
+        return f"{path} is owned by another user (uid {st.st_uid})"
+    if st.st_mode & 0o022:
+        return f"{path} is writable by group or others (mode {st.st_mode & 0o7777:o})"
+    return ""
+
+
+def _fallback(requested: str, why: str) -> Path:
+    """The private cache, saying once per reason why the requested one is not used."""
+    if why not in _warned:
+        _warned.add(why)
+        print(f"arm3dof: warning: not using the native cache {requested}: {why}; using a "
+              "private temporary cache for this run", file=sys.stderr, flush=True)
+    return _private()
+
+
 def cache_dir() -> Path:
-    """Where compiled loops are kept (``$ARM3DOF_CACHE`` or ``~/.cache/arm3dof``)."""
-    return Path(os.environ.get("ARM3DOF_CACHE", Path.home() / ".cache" / "arm3dof"))
+    """Where compiled loops are kept and loaded from: the requested cache (module
+    docstring), created mode 0700 if missing, or the private temporary cache when the
+    request is empty, relative or unsafe (one line on stderr)."""
+    path, why = _requested()
+    with _dir_lock:
+        if path is None:
+            return _fallback("(none)", why)
+        try:
+            _make(path)
+        except OSError as exc:
+            return _fallback(str(path), f"cannot create it ({exc.strerror})")
+        why = unsafe_reason(path)
+        return _fallback(str(path), why) if why else path
 
 
 def casadi_version() -> str:
-    """The installed CasADi's version ("" without CasADi), part of every cache key."""
+    """The installed CasADi's version ("" without CasADi)."""
     try:
         import casadi
     except ImportError:
@@ -71,11 +222,29 @@ def _cpu() -> str:
 
 
 def compiler() -> str | None:
-    """The C compiler (``$CC``, cc, gcc or clang), or None if there is none."""
+    """The C compiler (``$CC``, cc, gcc or clang) as a resolved path, or None."""
     for name in (os.environ.get("CC", ""), "cc", "gcc", "clang"):
-        if name and shutil.which(name):
-            return name
+        found = shutil.which(name) if name else None
+        if found:
+            return os.path.realpath(found)
     return None
+
+
+@functools.lru_cache(maxsize=16)
+def _identity(path: str, mtime_ns: int, size: int) -> str:
+    try:
+        proc = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30,
+                              check=False, stdin=subprocess.DEVNULL)
+        version = proc.stdout + proc.stderr
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        version = f"({type(exc).__name__})"
+    return f"{path}\n{mtime_ns} {size}\n{version}"
+
+
+def compiler_identity(cc: str) -> str:
+    """The compiler as part of a key: its resolved path, file stamp and ``--version``."""
+    st = os.stat(cc)
+    return _identity(cc, st.st_mtime_ns, st.st_size)
 
 
 @functools.lru_cache(maxsize=1)
@@ -84,111 +253,250 @@ def _driver() -> bytes:
     return (_HERE / "loop.c").read_bytes()
 
 
-def _digest(*parts: str | bytes) -> str:
-    h = hashlib.sha256()
-    for p in parts:
-        h.update(p.encode() if isinstance(p, str) else p)
-        h.update(b"\0")
-    return h.hexdigest()[:20]
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
-def _compile(source: str, n: int, dest: Path) -> None:
-    """Compile ``source`` + ``loop.c`` into ``dest`` (atomically), at nice 10."""
+def _run(cmd: list[str], deadline: float) -> tuple[int, str]:
+    """Run ``cmd`` in its own process group until ``deadline`` (monotonic); on a timeout or
+    any exception (Ctrl-C) the whole group (the driver and cc1) is killed."""
+    left = deadline - time.monotonic()
+    if left <= 0:
+        return -1, "over its time budget"
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=left)
+    except BaseException as exc:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except OSError:
+            pass
+        proc.communicate()
+        if isinstance(exc, subprocess.TimeoutExpired):
+            return -1, f"the compiler ran over its {COMPILE_SECONDS:g} s budget"
+        raise
+    return proc.returncode, err
+
+
+def _compile(source: str, n: int, key: str, work: Path) -> Path:
+    """Compile ``source`` + ``loop.c`` for ``key`` in the private directory ``work``.
+
+    Raises:
+        RuntimeError: no compiler, it failed, ran over budget, or wrote an empty library.
+    """
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler found (set CC)")
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="arm3dof-native-") as tmpdir:
-        work = Path(tmpdir)
-        (work / "a3_gen.c").write_text(source)
-        tmp = work / "loop.so"
-        cmd = [cc, *FLAGS, f"-DA3_NV={n}", f"-I{work}", str(_HERE / "loop.c"), "-o", str(tmp)]
-        nice = [] if not shutil.which("nice") else ["nice", "-n", "10"]
-        # with glibc's vector math (libmvec) where it links, else libm lane by lane
-        proc = subprocess.run([*nice, *cmd, "-DA3_MVEC", "-lmvec", "-lm"], capture_output=True,
-                              text=True, check=False)
-        if proc.returncode != 0:
-            proc = subprocess.run([*nice, *cmd, "-lm"], capture_output=True, text=True,
-                                  check=False)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling the native loop failed ({proc.returncode}): "
-                               f"{proc.stderr.strip().splitlines()[-1:] or ''}")
-        fd, staged = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.name}.")
-        os.close(fd)
-        try:
-            shutil.copyfile(tmp, staged)
-            os.chmod(staged, 0o755)
-            os.replace(staged, dest)
-        finally:
-            Path(staged).unlink(missing_ok=True)
+    (work / "a3_gen.c").write_text(source)
+    out = work / "loop.so"
+    cmd = [cc, *FLAGS, f"-DA3_NV={n}", f'-DA3_KEY="{key}"', f"-I{work}",
+           str(_HERE / "loop.c"), "-o", str(out)]
+    nice = [] if not shutil.which("nice") else ["nice", "-n", "10"]
+    deadline = time.monotonic() + COMPILE_SECONDS
+    # with glibc's vector math (libmvec) where it links, else libm lane by lane
+    code, err = _run([*nice, *cmd, "-DA3_MVEC", "-lmvec", "-lm"], deadline)
+    if code > 0:
+        out.unlink(missing_ok=True)
+        code, err = _run([*nice, *cmd, "-lm"], deadline)
+    if code != 0:
+        last = err.strip().splitlines()[-1:] or [""]
+        raise RuntimeError(f"compiling the native loop failed ({code}): {last[0]}")
+    if not out.is_file() or out.stat().st_size == 0:
+        raise RuntimeError("the compiler reported success but wrote no library")
+    return out
+
+
+def _describe(lib: ctypes.CDLL, key: str, n: int) -> str:
+    """What is wrong with the loaded ``lib`` for ``key`` on ``n`` joints, or ""."""
+    from .simd import LANES
+
+    try:
+        nv, lanes, size, got = lib.a3_nv, lib.a3_lanes, lib.a3_problem_size, lib.a3_key
+    except AttributeError as exc:
+        return f"it is not an arm3dof loop ({exc})"
+    for f in (nv, lanes, size):
+        f.restype, f.argtypes = ctypes.c_int, []
+    got.restype, got.argtypes = ctypes.c_char_p, []
+    raw = got()
+    if raw is None or raw.decode(errors="replace") != key:
+        return "it was built for another problem (its key differs)"
+    if nv() != n:
+        return f"it is for {nv()} joints, not {n}"
+    if lanes() != LANES:
+        return f"it has {lanes()} lanes, not {LANES}"
+    if size() != ctypes.sizeof(PROBLEM.ctypes_type()):
+        return "its problem struct differs from this arm3dof's"
+    lib.a3_loop.restype = ctypes.c_int
+    lib.a3_loop.argtypes = [ctypes.POINTER(PROBLEM.ctypes_type())]
+    return ""
 
 
 class Builds:
-    """The process's compiled loops: loaded libraries, builds under way, failures."""
+    """The process's compiled loops: loaded libraries, keys of the configurations already
+    generated in this process (an in-process memo: the tracing is not repeated), builds
+    under way, failures."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._libs: dict[str, ctypes.CDLL] = {}
-        self._building: dict[str, threading.Lock] = {}
-        self._failed: dict[str, str] = {}
+        self._keys: dict[Hashable, str] = {}
+        self._building: dict[Hashable, threading.Lock] = {}
+        self._failed: dict[Hashable, str] = {}
 
     @staticmethod
-    def key(*parts: str | bytes) -> str:
-        """The cache key of a loop: what it is generated from (``parts``), ``loop.c`` and the
-        flags."""
-        return _digest(*parts, _driver(), *FLAGS, _cpu())
+    def key(source: str, n: int) -> str:
+        """The cache key of the loop of ``source`` on ``n`` joints: SHA-256 of the source,
+        ``loop.c``, the compiler's identity, the flags and the CPU."""
+        cc = compiler()
+        h = hashlib.sha256()
+        for part in (source.encode(), _driver(), compiler_identity(cc) if cc else "",
+                     *FLAGS, f"-DA3_NV={n}", _cpu()):
+            h.update(part.encode() if isinstance(part, str) else part)
+            h.update(b"\0")
+        return h.hexdigest()
 
-    def path(self, key: str) -> Path:
-        return cache_dir() / f"loop-{key}.so"
+    @staticmethod
+    def path(key: str) -> Path:
+        """Where the library of ``key`` is cached (:func:`cache_dir`)."""
+        return cache_dir() / f"loop-{key[:32]}.so"
 
-    def get(self, key: str, source: Callable[[], str], n: int, what: str) -> ctypes.CDLL:
-        """The library ``key``: loaded, or from the cache, or generated (``source()``) and
-        compiled now (announced on stderr with the time it took; one build at a time per
-        key, across threads).
+    def get(self, memo: Hashable, source: Callable[[], str], n: int,
+            what: str) -> ctypes.CDLL:
+        """The library of the configuration ``memo``: loaded in this process, or from the
+        cache (verified), or generated (``source()``) and compiled now (announced on stderr
+        with the time it took; one build at a time per configuration, across threads).
 
         Raises:
-            RuntimeError: generating or compiling failed (the message says why; remembered).
+            RuntimeError: generating or compiling failed (the message says why; remembered
+                for ``memo`` in this process).
         """
         with self._lock:
-            if key in self._libs:
-                return self._libs[key]
-            if key in self._failed:
-                raise RuntimeError(self._failed[key])
-            lock = self._building.setdefault(key, threading.Lock())
+            lib = self._libs.get(self._keys.get(memo, ""))
+            if lib is not None:
+                return lib
+            if memo in self._failed:
+                raise RuntimeError(self._failed[memo])
+            lock = self._building.setdefault(memo, threading.Lock())
         with lock:
             with self._lock:
-                if key in self._libs:
-                    return self._libs[key]
-            path = self.path(key)
-            if not path.exists():
-                self._build(key, source, n, what)
+                lib = self._libs.get(self._keys.get(memo, ""))
+                if lib is not None:
+                    return lib
+                if memo in self._failed:
+                    raise RuntimeError(self._failed[memo])
+            try:
+                lib, key = self._obtain(source, n, what)
+            except RuntimeError as exc:
+                with self._lock:
+                    self._failed[memo] = str(exc)
+                raise
             with self._lock:
-                if key in self._failed:
-                    raise RuntimeError(self._failed[key])
-                return self._load(key, path)
+                self._keys[memo] = key
+                self._libs[key] = lib
+            return lib
 
-    def _load(self, key: str, path: Path) -> ctypes.CDLL:
-        lib = ctypes.CDLL(str(path))
-        lib.a3_loop.restype = ctypes.c_int
-        self._libs[key] = lib
-        return lib
-
-    def _build(self, key: str, source: Callable[[], str], n: int, what: str) -> None:
-        start = time.monotonic()
+    def _obtain(self, source: Callable[[], str], n: int, what: str) -> tuple[ctypes.CDLL, str]:
         try:
             text = source()
         except ValueError as exc:  # the law does not trace: nothing to compile
-            with self._lock:
-                self._failed[key] = str(exc)
-            return
+            raise RuntimeError(str(exc)) from None
+        if len(text) > MAX_SOURCE_BYTES:
+            why = (f"the generated C for {what} is {len(text) / 1e6:.1f} MB, over the "
+                   f"{MAX_SOURCE_BYTES / 1e6:g} MB budget")
+            print(f"arm3dof: warning: {why}; using NumPy", file=sys.stderr, flush=True)
+            raise RuntimeError(why)
+        key = self.key(text, n)
+        with self._lock:
+            if key in self._libs:
+                return self._libs[key], key
+        path = self.path(key)
+        for p in (path, _sidecar(path)):
+            why = _file_reason(p) if os.path.lexists(p) else ""
+            if why:  # a file in our own cache that another user could have written
+                path = _fallback(str(path.parent), why) / path.name
+                break
+        lib = _load_cached(path, key, n)
+        if lib is not None:
+            return lib, key
+        return self._build(text, key, n, what, path), key
+
+    def _build(self, text: str, key: str, n: int, what: str, path: Path) -> ctypes.CDLL:
+        start = time.monotonic()
         print(f"arm3dof: compiling the native closed loop for {what} (once)", file=sys.stderr,
               flush=True)
+        staged: list[Path] = []
         try:
-            _compile(text, n, self.path(key))
+            with tempfile.TemporaryDirectory(prefix="arm3dof-native-") as tmpdir:
+                built = _compile(text, n, key, Path(tmpdir))
+                data = built.read_bytes()
+            lib = _stage_and_load(data, key, n, path, staged)
         except (RuntimeError, OSError) as exc:
-            with self._lock:
-                self._failed[key] = str(exc)
-            log.warning("native loop unavailable, using NumPy: %s", exc)
-        else:
-            print(f"arm3dof: native closed loop for {what} compiled in "
-                  f"{time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
+            print(f"arm3dof: warning: the native loop for {what} is unavailable, using NumPy: "
+                  f"{exc}", file=sys.stderr, flush=True)
+            raise RuntimeError(str(exc)) from None
+        finally:
+            for p in staged:
+                p.unlink(missing_ok=True)
+        print(f"arm3dof: native closed loop for {what} compiled in "
+              f"{time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
+        return lib
+
+
+def _sidecar(path: Path) -> Path:
+    return path.with_suffix(".json")
+
+
+def _load_cached(path: Path, key: str, n: int) -> ctypes.CDLL | None:
+    """The cached library at ``path`` if its sidecar names ``key`` and the SHA-256 of its
+    bytes, both files are ours and its description is right; else None (rebuild)."""
+    side = _sidecar(path)
+    if not (os.path.lexists(path) and os.path.lexists(side)):
+        return None
+    if _file_reason(path) or _file_reason(side):
+        return None
+    try:
+        meta = json.loads(side.read_text())
+        data = path.read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(meta, dict) or meta.get("key") != key or \
+            meta.get("sha256") != _sha256(data):
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        return None
+    return lib if not _describe(lib, key, n) else None
+
+
+def _stage_and_load(data: bytes, key: str, n: int, path: Path,
+                    staged: list[Path]) -> ctypes.CDLL:
+    """Write ``data`` under a temporary name beside ``path``, load it, check its
+    description, then rename it (and its sidecar) into place. Temporary names are appended
+    to ``staged`` for the caller to remove.
+
+    Raises:
+        RuntimeError: it does not load or describes itself wrongly (nothing is cached).
+    """
+    folder = path.parent
+    fd, name = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.")
+    staged.append(Path(name))
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+    os.chmod(name, 0o700)
+    try:
+        lib = ctypes.CDLL(name)
+    except OSError as exc:
+        raise RuntimeError(f"the compiled library does not load ({exc})") from None
+    why = _describe(lib, key, n)
+    if why:
+        raise RuntimeError(f"the compiled library is wrong: {why}")
+    fd, side = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.json.")
+    staged.append(Path(side))
+    with os.fdopen(fd, "w") as f:
+        json.dump({"key": key, "sha256": _sha256(data), "nv": n}, f)
+    os.chmod(side, 0o600)
+    os.replace(name, path)
+    os.replace(side, _sidecar(path))
+    return lib

@@ -28,10 +28,17 @@ import numpy as np
 
 from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
+from .interface import declarations
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
+__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
+
+#: Most instructions of a traced function (law or plant step) that are turned into C: about
+#: 60 bytes of C each, so the generated file stays under ~100 MB (the compiler's budget and
+#: the source bound of :mod:`arm3dof.native.build` come next). The thesis arm's plant step
+#: is ~2,100 instructions, Panda's ~8,400.
+MAX_INSTRUCTIONS = 1_500_000
 
 
 @dataclass(frozen=True)
@@ -39,13 +46,22 @@ class LoopCode:
     """Generated C and the sizes the driver needs.
 
     Attributes:
-        source: the C text (the functions ``a3_ctrl``, ``a3_rk4`` on lanes of runs).
+        source: the C text of the closed loop: ``header``, the problem's declarations
+            (:mod:`arm3dof.native.interface`), ``law`` and ``plant``.
+        header: the includes, ``A3_LANES`` and the lane helpers (:func:`~.simd.prelude`),
+            what ``law`` and ``plant`` each need.
+        law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring) — with
+            ``header``, a translation unit of its own (an exported law without the plant).
+        plant: ``a3_rk4`` alone.
         n: joints. states: the law's internal state values per run (``m n``).
         gains: gain values per run (``len(gain_names) n``). params: inertial parameters
         per model (``10 n``). has_surface: whether ``s`` is meaningful.
     """
 
     source: str
+    header: str
+    law: str
+    plant: str
     n: int
     states: int
     gains: int
@@ -149,12 +165,19 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         _check_trace(ctrl, fc, probe)
     fr = _rk4_function(structure, smooth, float(eps), pp_const)
     n = structure.n
+    for f in (fc, fr):
+        if f.n_instructions() > MAX_INSTRUCTIONS:
+            raise ValueError(f"{ctrl.name}'s native loop would be {f.n_instructions():,} "
+                             f"instructions ({f.name()}); at most {MAX_INSTRUCTIONS:,} are "
+                             "compiled")
+    header = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude()])
     try:
-        source = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude(),
-                             emit(fc, "a3_ctrl"), emit(fr, "a3_rk4")])
+        law, plant = emit(fc, "a3_ctrl"), emit(fr, "a3_rk4")
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
-    return LoopCode(source=source, n=n, states=len(ctrl.state_names) * n,
+    source = "\n".join([header, declarations(), law, plant])
+    return LoopCode(source=source, header=header, law=law, plant=plant, n=n,
+                    states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
                     has_surface=bool(ctrl.has_surface))
 

@@ -22,16 +22,10 @@
 
 #define L A3_LANES
 
+/* The problem (A3Problem) and the work buffer (A3Work, a3_work_size, a3_work_carve) are
+ * declared in a3_gen.c, generated from one description (interface.py). */
 typedef struct {
-  int B, n, T, substeps, m, G, P;
-  double h, eps, max_speed, w;
-  const double *t, *q_ref, *v_ref, *a_ref, *tau_d;
-  int taud_rows; /* tau_d is (T, B, n) rather than (T, n) */
-  const double *q0, *v0, *st0, *gains, *pp, *fv, *fs;
-  int pp_stride, f_stride;
-  const int* wrap;
-  double *q_out, *v_out, *u_out, *s_out, *cost;
-  int* diverged_k;
+  const A3Problem* p;
   int next;    /* the next group to simulate (atomic) */
   int failed;  /* a thread could not allocate its work arrays */
 } Job;
@@ -47,7 +41,7 @@ static void gather(double* dst, const double* src, int k, int stride, const int*
     for (int j = 0; j < k; ++j) dst[j * L + l] = src[(size_t)run[l] * stride + j];
 }
 
-static void run_group(Job* J, int g, double* buf) {
+static void run_group(const A3Problem* J, int g, double* buf) {
   const int n = J->n, T = J->T, m = J->m;
   int run[L], valid[L], done[L];
   for (int l = 0; l < L; ++l) {
@@ -56,11 +50,12 @@ static void run_group(Job* J, int g, double* buf) {
     run[l] = valid[l] ? b : J->B - 1; /* padding lanes repeat the last run, unrecorded */
     done[l] = T;
   }
-  double *q = buf, *v = q + n * L, *st = v + n * L, *st2 = st + m * L, *u = st2 + m * L;
-  double *s = u + n * L, *uh = s + n * L, *qn = uh + n * L, *vn = qn + n * L;
-  double *qr = vn + n * L, *vr = qr + n * L, *ar = vr + n * L, *gains = ar + n * L;
-  double *pp = gains + J->G * L, *fv = pp + J->P * L, *fs = fv + n * L, *cfg = fs + n * L;
-  double *dt = cfg + 2 * L, *useq = dt + L, *eabs = useq + (J->cost ? (size_t)T * n * L : 0);
+  A3Work W;
+  a3_work_carve(&W, buf, J);
+  double *q = W.q, *v = W.v, *st = W.st, *st2 = W.st2, *u = W.u, *s = W.s, *uh = W.uh;
+  double *qn = W.qn, *vn = W.vn, *qr = W.qr, *vr = W.vr, *ar = W.ar, *gains = W.gains;
+  double *pp = W.pp, *fv = W.fv, *fs = W.fs, *cfg = W.cfg, *dt = W.dt, *useq = W.useq;
+  double* eabs = W.eabs;
   gather(q, J->q0, n, n, run);
   gather(v, J->v0, n, n, run);
   if (m) gather(st, J->st0, m, m, run);
@@ -175,18 +170,16 @@ static void run_group(Job* J, int g, double* buf) {
 }
 
 static void* worker(void* arg) {
-  Job* J = (Job*)arg;
-  const int n = J->n;
-  size_t nbuf = (size_t)L * (13 * (size_t)n + 2 * (size_t)J->m + J->G + J->P + 3) +
-                (J->cost ? (size_t)J->T * L * (n + 1) : 0);
-  double* buf = (double*)malloc(sizeof(double) * (nbuf + 1));
+  Job* job = (Job*)arg;
+  const A3Problem* J = job->p;
+  double* buf = (double*)malloc(sizeof(double) * (a3_work_size(J) + 1));
   if (buf == NULL) {
-    __atomic_store_n(&J->failed, 1, __ATOMIC_SEQ_CST);
+    __atomic_store_n(&job->failed, 1, __ATOMIC_SEQ_CST);
     return NULL;
   }
   const int groups = (J->B + L - 1) / L;
   for (;;) {
-    int g = __atomic_fetch_add(&J->next, 1, __ATOMIC_SEQ_CST);
+    int g = __atomic_fetch_add(&job->next, 1, __ATOMIC_SEQ_CST);
     if (g >= groups) break;
     run_group(J, g, buf);
   }
@@ -195,17 +188,10 @@ static void* worker(void* arg) {
 }
 
 /* Returns 0, or 1 when work arrays could not be had. */
-int a3_loop(int B, int n, int T, int substeps, int m, int G, int P, double h, double eps,
-            double max_speed, double w, const double* t, const double* q_ref,
-            const double* v_ref, const double* a_ref, const double* tau_d, int taud_rows,
-            const double* q0, const double* v0, const double* st0, const double* gains,
-            const double* pp, int pp_stride, const double* fv, const double* fs,
-            int f_stride, const int* wrap, double* q_out, double* v_out, double* u_out,
-            double* s_out, double* cost, int* diverged_k, int threads) {
-  Job J = {B, n, T, substeps, m, G, P, h, eps, max_speed, w, t, q_ref, v_ref, a_ref, tau_d,
-           taud_rows, q0, v0, st0, gains, pp, fv, fs, pp_stride, f_stride, wrap,
-           q_out, v_out, u_out, s_out, cost, diverged_k, 0, 0};
-  const int groups = (B + L - 1) / L;
+int a3_loop(const A3Problem* p) {
+  Job J = {p, 0, 0};
+  const int groups = (p->B + L - 1) / L;
+  int threads = p->threads;
   if (threads > groups) threads = groups;
   if (threads < 1) threads = 1;
   pthread_t* tid = (pthread_t*)malloc(sizeof(pthread_t) * (size_t)threads);
@@ -221,5 +207,9 @@ int a3_loop(int B, int n, int T, int substeps, int m, int G, int P, double h, do
   return J.failed;
 }
 
+/* The library's description, checked before any call (build.py): joints, lanes, the key
+ * it was built for and the size of the problem struct it reads. */
 int a3_nv(void) { return A3_NV; }
 int a3_lanes(void) { return L; }
+const char* a3_key(void) { return A3_KEY; }
+int a3_problem_size(void) { return (int)sizeof(A3Problem); }

@@ -21,11 +21,9 @@ same inputs give the same bytes.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import inspect
 import os
+from collections.abc import Hashable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,13 +32,13 @@ import pinocchio as pin
 from ..controllers.base import Controller
 from ..exceptions import ConfigError
 from .build import Builds, casadi_version, compiler, enabled
+from .interface import PROBLEM
 
 __all__ = ["BUILDS", "LoopOutput", "closed_loop", "cores"]
 
 #: The process's compiled loops.
 BUILDS = Builds()
 _structures: dict[str, Any] = {}
-_PACKAGE = Path(__file__).resolve().parent.parent
 
 
 def cores() -> int:
@@ -96,10 +94,12 @@ def _structure(model: pin.Model) -> Any:
 
 #: instance attributes that are inputs of the loop or not part of the law
 _NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
+_UNPLAIN = object()
 
 
 def _plain(x: Any) -> Any:
-    """``x`` as a repr-able key part, or None for what cannot shape a law (functions, ...)."""
+    """``x`` as a hashable memo part, :data:`_UNPLAIN` for a value that cannot be compared
+    by value (an object of its own), None for what cannot shape a law (functions, ...)."""
     if isinstance(x, np.ndarray):
         return (x.dtype.str, x.shape, x.tobytes())
     if x is None or isinstance(x, bool | int | float | str | bytes | np.generic):
@@ -109,53 +109,35 @@ def _plain(x: Any) -> Any:
                                          else x))
     if isinstance(x, dict):
         return tuple(sorted((str(k), _plain(v)) for k, v in x.items()))
-    return None
+    if callable(x) or isinstance(x, type):
+        return None
+    return _UNPLAIN
 
 
-def _config(ctrl: Controller) -> str:
-    """What the generated law depends on besides the gains, h and eps (inputs): its class,
-    every plain instance attribute (a plug-in's own options) and the plain class attributes
-    of its classes (a value changed at run time)."""
+def _memo(ctrl: Controller, *rest: Any) -> Hashable:
+    """The in-process memo of a law's generated loop (:class:`~.build.Builds`): the class
+    object itself, every instance attribute by value and the plain class attributes of its
+    classes, and ``rest``. Within one process a class's code does not change (a law
+    monkeypatched at run time is the exception: the memo would not see it), so the tracing,
+    0.2-0.8 s, is done once per configuration and process; across processes the key is the
+    hash of the generated source. An attribute that cannot be compared by value makes the
+    memo unique (traced every time)."""
     cls = type(ctrl)
-    own = {k: _plain(v) for k, v in vars(ctrl).items()
-           if k not in _NOT_CONFIG and not k.startswith("_df")}
-    klass = [(c.__qualname__, {k: _plain(v) for k, v in vars(c).items()
-                               if not k.startswith("__") and _plain(v) is not None})
-             for c in cls.__mro__ if c is not object]
-    return repr((cls.__module__, cls.__qualname__, sorted(own.items()), klass))
+    own = tuple(sorted((k, _plain(v)) for k, v in vars(ctrl).items()
+                       if k not in _NOT_CONFIG and not k.startswith("_df")))
+    klass = tuple((c, tuple(sorted((k, _plain(v)) for k, v in vars(c).items()
+                                   if not k.startswith("__") and _plain(v) is not None)))
+                  for c in cls.__mro__ if c is not object)
+    memo = (cls, own, klass, casadi_version(), *rest)
+    if _has_unplain(memo):
+        return object()
+    return memo
 
 
-#: the modules whose code the generated loop depends on (beside the law's own)
-_GENERATORS = ("native/codegen.py", "native/simd.py", "native/build.py",
-               "native/symbolic_ops.py", "model/symbolic.py",
-               "controllers/base.py", "controllers/ops.py")
-_file_digests: dict[str, bytes] = {}
-
-
-def _file_digest(path: str) -> bytes:
-    if path not in _file_digests:
-        _file_digests[path] = hashlib.sha256(Path(path).read_bytes()).digest()
-    return _file_digests[path]
-
-
-def _key(cls: type, config: tuple[Any, ...], source: Any) -> str:
-    """The cache key of a loop, computed without generating it: the configuration and the
-    code of the generator and of the law's classes (their files); a class with no file (a
-    notebook's) is keyed by its generated source."""
-    files = [str(_PACKAGE / f) for f in _GENERATORS]
-    for klass in cls.__mro__:
-        if klass is object or klass.__module__ == "abc":
-            continue
-        try:
-            f = inspect.getsourcefile(klass)
-        except TypeError:
-            f = None
-        if f is None or not Path(f).is_file():
-            return BUILDS.key(source(), *map(repr, config))
-        files.append(f)
-    parts = [_file_digest(f) for f in dict.fromkeys(files)]
-    return BUILDS.key(*parts, casadi_version(), *(p if isinstance(p, bytes) else repr(p)
-                                                   for p in config))
+def _has_unplain(x: Any) -> bool:
+    if x is _UNPLAIN:
+        return True
+    return isinstance(x, tuple) and any(_has_unplain(v) for v in x)
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -251,7 +233,7 @@ def closed_loop(
     # the others read per run: folding zeros is exact, so a run gives the same bits alone
     # as in any batch (folding other constants would reorder rounding)
     fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
-    config = (sig, _config(ctrl), smooth, eps, pc.tobytes(), fixed.tobytes())
+    memo = _memo(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes())
 
     def source() -> str:
         from .codegen import Probe, generate
@@ -262,7 +244,7 @@ def closed_loop(
 
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
-        lib = BUILDS.get(_key(type(ctrl), config, source), source, n, what)
+        lib = BUILDS.get(memo, source, n, what)
     except (RuntimeError, ValueError) as exc:  # it does not trace, or did not compile
         _refuse(backend, str(exc))
         return None
@@ -288,19 +270,19 @@ def closed_loop(
     cost = None if record else np.empty(batch)
     div_k = np.empty(batch, dtype=np.intc)
     nthreads = max(1, min(batch, cores() if threads is None else int(threads)))
-    failed = lib.a3_loop(
-        ctypes.c_int(batch), ctypes.c_int(n), ctypes.c_int(steps), ctypes.c_int(substeps),
-        ctypes.c_int(states), ctypes.c_int(n_gains), ctypes.c_int(pp.shape[1]),
-        ctypes.c_double(ctrl.h),
-        ctypes.c_double(ctrl.eps),
-        ctypes.c_double(max_speed), ctypes.c_double(0.0 if cost_weight is None else cost_weight),
-        _ptr(t_c), _ptr(qr_c), _ptr(vr_c), _ptr(ar_c), _ptr(taud_c), ctypes.c_int(taud_rows),
-        _ptr(q0_c), _ptr(v0_c),
-        _ptr(st0), _ptr(gains), _ptr(pp),
-        ctypes.c_int(0 if one_plant else pp.shape[1]), _ptr(fv), _ptr(fs),
-        ctypes.c_int(f_stride), _ptr(wrap_i, ctypes.c_int), _ptr(q_out), _ptr(v_out),
-        _ptr(u_out), _ptr(s_out), _ptr(cost), _ptr(div_k, ctypes.c_int),
-        ctypes.c_int(nthreads))
+    problem = PROBLEM.ctypes_type()(
+        B=batch, n=n, T=steps, substeps=substeps, m=states, G=n_gains, P=pp.shape[1],
+        h=ctrl.h, eps=ctrl.eps, max_speed=max_speed,
+        w=0.0 if cost_weight is None else cost_weight,
+        t=_ptr(t_c), q_ref=_ptr(qr_c), v_ref=_ptr(vr_c), a_ref=_ptr(ar_c), tau_d=_ptr(taud_c),
+        taud_rows=taud_rows, q0=_ptr(q0_c), v0=_ptr(v0_c), st0=_ptr(st0), gains=_ptr(gains),
+        pp=_ptr(pp), pp_stride=0 if one_plant else pp.shape[1], fv=_ptr(fv), fs=_ptr(fs),
+        f_stride=f_stride, wrap=_ptr(wrap_i, ctypes.c_int), q_out=_ptr(q_out),
+        v_out=_ptr(v_out), u_out=_ptr(u_out), s_out=_ptr(s_out), cost=_ptr(cost),
+        diverged_k=_ptr(div_k, ctypes.c_int), threads=nthreads)
+    keep = (t_c, qr_c, vr_c, ar_c, taud_c, q0_c, v0_c, st0, gains, pp, fv, fs, wrap_i)
+    failed = lib.a3_loop(ctypes.byref(problem))
+    del keep
     if failed:
         raise MemoryError("the native closed loop could not allocate its work arrays")
     return LoopOutput(q=q_out, v=v_out, u=u_out, s=s_out, cost=cost,
