@@ -42,6 +42,10 @@ class SimResult:
         tau: the actuator's torque at the sample instants [N·m], (B, T, nv), when an
             actuator lag sits between ``u`` and the joint (:mod:`arm3dof.actuator`), else
             None (the joint gets ``u``).
+        backend: the path that ran: ``"numpy"`` or ``"native"`` ("" when not recorded).
+            The two agree to rounding, not to the bit (:func:`arm3dof.simulate.simulate`).
+        backend_note: why the native loop did not run (the law does not trace, no
+            compiler, an actuator or sensor, ``backend="numpy"`` asked for, ...), or "".
     """
 
     t: np.ndarray
@@ -61,6 +65,8 @@ class SimResult:
     h: float = 0.01
     torque_limit: np.ndarray | None = None
     tau: np.ndarray | None = None
+    backend: str = ""
+    backend_note: str = ""
 
     def __post_init__(self) -> None:
         for name in ("t", "q", "v", "u", "q_ref", "v_ref", "a_ref", "e", "s", "diverged",
@@ -84,6 +90,7 @@ class SimResult:
             diverged_at=self.diverged_at[sl], joint_names=self.joint_names,
             controller=self.controller, scenario=self.scenario, h=self.h,
             torque_limit=self.torque_limit, tau=None if self.tau is None else self.tau[sl],
+            backend=self.backend, backend_note=self.backend_note,
         )
 
     def to_frame(self) -> pd.DataFrame:
@@ -94,7 +101,8 @@ class SimResult:
         the joints' order), ``q`` [rad], ``v`` [rad/s], ``u`` [N·m], ``q_ref`` [rad],
         ``v_ref`` [rad/s], ``a_ref`` [rad/s²], ``e`` [rad], and ``s`` [rad/s] and ``tau``
         [N·m] when the result has them. ``frame.attrs`` holds ``h`` [s], ``torque_limit``
-        [N·m] (a list or None), ``diverged`` and ``diverged_at`` [s] per run.
+        [N·m] (a list or None), ``diverged`` and ``diverged_at`` [s] per run, ``backend``
+        and ``backend_note``.
 
         Raises:
             ImportError: pandas is not installed (it is optional: ``pip install pandas``).
@@ -132,6 +140,8 @@ class SimResult:
             else np.broadcast_to(np.asarray(self.torque_limit, dtype=float), (n,)).tolist(),
             "diverged": [bool(x) for x in self.diverged],
             "diverged_at": [float(x) for x in self.diverged_at],
+            "backend": self.backend,
+            "backend_note": self.backend_note,
         })
         return frame
 

@@ -29,6 +29,7 @@ import pinocchio as pin
 from ..arrays import as_real
 from ..exceptions import ConfigError
 from ..perturbations import Friction, subtract_friction
+from .plant import FrictionRows
 
 __all__ = ["MAX_PLANTS", "PlantBatch", "check_plants", "stack_models"]
 
@@ -101,8 +102,8 @@ class PlantBatch:
             ``eps``; or None (no friction). Pass ``friction=None`` to ``simulate``: the
             plant step applies these.
 
-    The native closed loop reads ``models`` and the per-run friction and compiles the arm
-    once with the inertias as per-run inputs.
+    The native closed loop reads ``models`` and the per-run friction
+    (:attr:`run_friction`) and compiles the arm once with the inertias as per-run inputs.
     """
 
     #: plants per forest model: Pinocchio's ``createData`` grows much faster than
@@ -146,6 +147,14 @@ class PlantBatch:
 
     def threads_for(self, batch: int) -> int:
         return 1
+
+    @property
+    def run_friction(self) -> FrictionRows | None:
+        """The per-run friction this plant applies (a
+        :class:`~arm3dof.model.plant.RunFriction`), or None."""
+        if self._fv is None or self._fs is None:
+            return None
+        return FrictionRows(self._fv, self._fs, self._smooth, self._eps)
 
     def _check(self, batch: int) -> None:
         if batch != self.batch:

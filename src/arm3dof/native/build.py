@@ -6,19 +6,14 @@ compiled once and cached. Its key is the SHA-256 of everything the bytes follow 
 nothing kept by hand: the generated source, ``loop.c``, the compiler's identity (its
 resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
 
-Where: ``$ARM3DOF_CACHE`` when it is an absolute path, else ``$HOME/.cache/arm3dof`` when
-``HOME`` is an absolute path (unset: the account's home directory). An empty or relative
-``ARM3DOF_CACHE`` or ``HOME`` never means the working directory or ``/.cache``: the
-process then uses a *private temporary cache* (``mkdtemp``, mode 0700, removed at exit),
-and says so in one line on stderr. The same fallback, with the same one line, applies when
-the cache directory, a directory above it, or a file in it could let another user plant
-code (:func:`unsafe_reason`).
+Where: :func:`~arm3dof.native.cache.cache_dir` (an absolute ``$ARM3DOF_CACHE``, else
+``~/.cache/arm3dof``; a private temporary cache when those are empty, relative or could
+let another user plant code, said in one line on stderr).
 
-Trust: missing directories are created mode 0700 whatever the umask. A build is compiled
-in a private temporary directory, copied to a temporary name in the cache, loaded there
-and its description checked (``a3_nv()``, ``a3_lanes()``, ``a3_problem_size()`` and the
-key it was built for, ``a3_key()``); only then is it renamed into place, with a sidecar
-file (``loop-KEY.json``) recording the key and the SHA-256 of the library's bytes. A
+Trust: a build is compiled in a private temporary directory, copied to a temporary name in
+the cache, loaded there and its description checked (``a3_nv()``, ``a3_lanes()``,
+``a3_problem_size()`` and the key it was built for, ``a3_key()``); only then is it renamed
+into place, with a sidecar file (``loop-KEY.json``) recording the key and the SHA-256 of the library's bytes. A
 cached library is loaded only when the sidecar's key and hash match its bytes (so a
 truncated file is rebuilt, never mapped: no SIGBUS) and, once loaded, its description is
 checked again before any call; a mismatch rebuilds. A failed build (the compiler fails,
@@ -33,7 +28,6 @@ long it took; nothing is printed when the library is cached. The compiler runs a
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import functools
 import hashlib
@@ -42,7 +36,6 @@ import logging
 import os
 import shutil
 import signal
-import stat
 import subprocess
 import sys
 import tempfile
@@ -51,10 +44,12 @@ import time
 from collections.abc import Callable, Hashable
 from pathlib import Path
 
+from .cache import cache_dir, fallback, file_reason, unsafe_reason
 from .interface import PROBLEM
 
 __all__ = ["COMPILE_SECONDS", "FLAGS", "MAX_SOURCE_BYTES", "Builds", "cache_dir",
            "casadi_version", "compiler", "compiler_identity", "enabled", "unsafe_reason"]
+# cache_dir and unsafe_reason live in .cache; re-exported here, where callers found them
 
 log = logging.getLogger(__name__)
 
@@ -75,126 +70,6 @@ COMPILE_SECONDS = 300.0
 def enabled() -> bool:
     """False when ``ARM3DOF_NATIVE=0`` (everything then runs on the NumPy path)."""
     return os.environ.get("ARM3DOF_NATIVE", "1") != "0"
-
-
-def _requested() -> tuple[Path | None, str]:
-    """The cache directory the environment asks for, or (None, why it cannot be used)."""
-    env = os.environ.get("ARM3DOF_CACHE")
-    if env is not None:
-        if env and os.path.isabs(env):
-            return Path(env), ""
-        return None, f"ARM3DOF_CACHE={env!r} is not an absolute path"
-    home = os.environ.get("HOME")
-    if home is None:
-        import pwd
-
-        home = pwd.getpwuid(os.getuid()).pw_dir
-    if home and os.path.isabs(home):
-        return Path(home) / ".cache" / "arm3dof", ""
-    return None, f"HOME={home!r} is not an absolute path"
-
-
-_private_dir: list[Path] = []
-_warned: set[str] = set()
-_dir_lock = threading.Lock()
-
-
-def _private() -> Path:
-    """The process's private temporary cache (made once, mode 0700, removed at exit)."""
-    if not _private_dir:
-        path = Path(tempfile.mkdtemp(prefix="arm3dof-cache-"))
-        _private_dir.append(path)
-        atexit.register(shutil.rmtree, path, True)
-    return _private_dir[0]
-
-
-def _make(path: Path) -> None:
-    """Create the missing directories of ``path``, each mode 0700 (whatever the umask)."""
-    missing = []
-    cur = path
-    while not os.path.lexists(cur) and cur != cur.parent:
-        missing.append(cur)
-        cur = cur.parent
-    for d in reversed(missing):
-        try:
-            os.mkdir(d, 0o700)
-        except FileExistsError:
-            continue
-        os.chmod(d, 0o700)
-
-
-def unsafe_reason(path: Path) -> str:
-    """Why ``path`` (an absolute directory) may not hold code this process loads, or "".
-
-    Refused: a symlink on the way owned by another user (not root); a directory on the
-    resolved way not owned by this user or root, or writable by group/others without the
-    sticky bit (``/tmp`` is fine); the cache directory itself not owned by this user,
-    writable by group/others, or not a directory.
-    """
-    uid = os.geteuid()
-    cur = Path(path.anchor)
-    for part in path.parts[1:]:
-        cur = cur / part
-        try:
-            st = os.lstat(cur)
-        except OSError as exc:
-            return f"{cur}: {exc.strerror}"
-        if stat.S_ISLNK(st.st_mode) and st.st_uid not in (uid, 0):
-            return f"{cur} is a symlink owned by another user (uid {st.st_uid})"
-    real = Path(os.path.realpath(path))
-    cur = Path(real.anchor)
-    for part in ("", *real.parts[1:]):
-        cur = cur / part if part else cur
-        try:
-            st = os.stat(cur)
-        except OSError as exc:
-            return f"{cur}: {exc.strerror}"
-        last = cur == real
-        if not stat.S_ISDIR(st.st_mode):
-            return f"{cur} is not a directory"
-        if st.st_uid != uid and (last or st.st_uid != 0):
-            return f"{cur} is owned by another user (uid {st.st_uid})"
-        if st.st_mode & 0o022 and (last or not st.st_mode & stat.S_ISVTX):
-            return f"{cur} is writable by group or others (mode {st.st_mode & 0o7777:o})"
-    return ""
-
-
-def _file_reason(path: Path) -> str:
-    """Why the existing file ``path`` may not be trusted (not a regular file of ours,
-    writable by group/others), or ""."""
-    st = os.lstat(path)
-    if not stat.S_ISREG(st.st_mode):
-        return f"{path} is not a regular file"
-    if st.st_uid != os.geteuid():
-        return f"{path} is owned by another user (uid {st.st_uid})"
-    if st.st_mode & 0o022:
-        return f"{path} is writable by group or others (mode {st.st_mode & 0o7777:o})"
-    return ""
-
-
-def _fallback(requested: str, why: str) -> Path:
-    """The private cache, saying once per reason why the requested one is not used."""
-    if why not in _warned:
-        _warned.add(why)
-        print(f"arm3dof: warning: not using the native cache {requested}: {why}; using a "
-              "private temporary cache for this run", file=sys.stderr, flush=True)
-    return _private()
-
-
-def cache_dir() -> Path:
-    """Where compiled loops are kept and loaded from: the requested cache (module
-    docstring), created mode 0700 if missing, or the private temporary cache when the
-    request is empty, relative or unsafe (one line on stderr)."""
-    path, why = _requested()
-    with _dir_lock:
-        if path is None:
-            return _fallback("(none)", why)
-        try:
-            _make(path)
-        except OSError as exc:
-            return _fallback(str(path), f"cannot create it ({exc.strerror})")
-        why = unsafe_reason(path)
-        return _fallback(str(path), why) if why else path
 
 
 def casadi_version() -> str:
@@ -412,9 +287,9 @@ class Builds:
                 return self._libs[key], key
         path = self.path(key)
         for p in (path, _sidecar(path)):
-            why = _file_reason(p) if os.path.lexists(p) else ""
+            why = file_reason(p) if os.path.lexists(p) else ""
             if why:  # a file in our own cache that another user could have written
-                path = _fallback(str(path.parent), why) / path.name
+                path = fallback(str(path.parent), why) / path.name
                 break
         lib = _load_cached(path, key, n)
         if lib is not None:
@@ -453,7 +328,7 @@ def _load_cached(path: Path, key: str, n: int) -> ctypes.CDLL | None:
     side = _sidecar(path)
     if not (os.path.lexists(path) and os.path.lexists(side)):
         return None
-    if _file_reason(path) or _file_reason(side):
+    if file_reason(path) or file_reason(side):
         return None
     try:
         meta = json.loads(side.read_text())

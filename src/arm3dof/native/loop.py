@@ -24,7 +24,7 @@ import ctypes
 import os
 from collections.abc import Hashable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +34,7 @@ from ..exceptions import ConfigError
 from .build import Builds, casadi_version, compiler, enabled
 from .interface import PROBLEM
 
-__all__ = ["BUILDS", "LoopOutput", "closed_loop", "cores"]
+__all__ = ["BUILDS", "LoopOutput", "attempt", "closed_loop", "cores"]
 
 #: The process's compiled loops.
 BUILDS = Builds()
@@ -155,24 +155,35 @@ def _params(models: list[pin.Model]) -> np.ndarray:
     return np.ascontiguousarray(np.stack([rows[id(m)] for m in models]))
 
 
-def _refuse(backend: str, why: str) -> None:
+class _Declined(Exception):
+    """The native loop cannot take the problem and the NumPy path may (``"auto"``)."""
+
+
+def _refuse(backend: str, why: str) -> NoReturn:
     if backend == "native":
         raise ConfigError(f"the native closed loop cannot run this: {why}; use backend "
                           "'numpy' or 'auto'")
+    raise _Declined(why)
 
 
 def _ptr(a: np.ndarray | None, kind: Any = ctypes.c_double) -> Any:
     return None if a is None else a.ctypes.data_as(ctypes.POINTER(kind))
 
 
-def closed_loop(
+def closed_loop(plant: Any, ctrl: Controller, **kw: Any) -> LoopOutput | None:
+    """:func:`attempt`'s output, or None where the NumPy path is to run."""
+    return attempt(plant, ctrl, **kw)[0]
+
+
+def attempt(
     plant: Any, ctrl: Controller, *, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
     a_ref: np.ndarray, tau_d: np.ndarray | None, q0: np.ndarray, v0: np.ndarray,
     substeps: int, friction: Any, max_speed: float, wrap: np.ndarray | None, backend: str,
     threads: int | None = None, cost_weight: float | None = None,
     extras: bool = False,
-) -> LoopOutput | None:
-    """Run the batch natively, or return None for the NumPy path (see the module docstring).
+) -> tuple[LoopOutput | None, str]:
+    """Run the batch natively: ``(output, "")``, or ``(None, why)`` for the NumPy path (see
+    the module docstring).
 
     Args:
         plant: a :class:`~arm3dof.model.dynamics.Dynamics` or a
@@ -195,32 +206,40 @@ def closed_loop(
         ConfigError: ``backend="native"`` and the loop cannot run here (the message says why).
     """
     if backend not in ("auto", "native"):
-        return None
+        return None, f"backend {backend!r} asked for"
+    try:
+        return _run(plant, ctrl, t=t, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, tau_d=tau_d,
+                    q0=q0, v0=v0, substeps=substeps, friction=friction,
+                    max_speed=max_speed, wrap=wrap, backend=backend, threads=threads,
+                    cost_weight=cost_weight, extras=extras), ""
+    except _Declined as exc:
+        return None, str(exc)
+
+
+def _run(
+    plant: Any, ctrl: Controller, *, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
+    a_ref: np.ndarray, tau_d: np.ndarray | None, q0: np.ndarray, v0: np.ndarray,
+    substeps: int, friction: Any, max_speed: float, wrap: np.ndarray | None, backend: str,
+    threads: int | None, cost_weight: float | None, extras: bool,
+) -> LoopOutput:
     if not enabled():
         _refuse(backend, "ARM3DOF_NATIVE=0")
-        return None
     if extras:
         _refuse(backend, "an actuator lag or a sensor model runs on the NumPy path")
-        return None
     if not ctrl.native_law():
         _refuse(backend, f"{ctrl.name} implements compute(), not control()")
-        return None
     if compiler() is None:
         _refuse(backend, "no C compiler found (set CC)")
-        return None
     models = _plant_models(plant)
     if models is None:
         _refuse(backend, f"a plant of type {type(plant).__name__}")
-        return None
     try:
         structure = _structure(ctrl.model.model)
         sig = _signature(ctrl.model.model)
     except (ValueError, ImportError) as exc:
         _refuse(backend, str(exc))
-        return None
     if any(_signature(m) != sig for m in dict.fromkeys(models)):
         _refuse(backend, "a plant model's kinematics differ from the controller model's")
-        return None
     batch, n, steps = ctrl.batch, ctrl.n, t.size
     fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
     eps = eps if smooth else 1.0  # the sign law has no boundary layer
@@ -247,7 +266,6 @@ def closed_loop(
         lib = BUILDS.get(memo, source, n, what)
     except (RuntimeError, ValueError) as exc:  # it does not trace, or did not compile
         _refuse(backend, str(exc))
-        return None
     states, n_gains = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
     has_surface = bool(ctrl.has_surface)
     from .codegen import gain_rows, state_rows
@@ -292,10 +310,13 @@ def closed_loop(
 def _friction(plant: Any, friction: Any, n: int) -> tuple[np.ndarray, np.ndarray, bool, float,
                                                           int]:
     """``(fv, fs, smooth, eps, stride)``: per-run rows from a plant batch, else one row."""
-    fv_rows = getattr(plant, "_fv", None)
-    if fv_rows is not None:
-        return (np.ascontiguousarray(fv_rows), np.ascontiguousarray(plant._fs),
-                bool(plant._smooth), float(plant._eps), n)
+    from ..model.plant import RunFriction
+
+    rows = plant.run_friction if isinstance(plant, RunFriction) else None
+    if rows is not None:
+        return (np.ascontiguousarray(rows.viscous, dtype=float),
+                np.ascontiguousarray(rows.coulomb, dtype=float), bool(rows.smooth),
+                float(rows.eps), n)
     if friction is None or not friction.active:
         z = np.zeros(n)
         return z, z.copy(), False, 1.0, 0
