@@ -13,13 +13,13 @@ let another user plant code, said in one line on stderr).
 Trust: a build is compiled in a private temporary directory, copied to a temporary name in
 the cache, loaded there and its description checked (``a3_nv()``, ``a3_lanes()``,
 ``a3_problem_size()`` and the key it was built for, ``a3_key()``); only then is it renamed
-into place, with a sidecar file (``loop-KEY.json``) recording the key and the SHA-256 of the library's bytes. A
-cached library is loaded only when the sidecar's key and hash match its bytes (so a
-truncated file is rebuilt, never mapped: no SIGBUS) and, once loaded, its description is
-checked again before any call; a mismatch rebuilds. A failed build (the compiler fails,
-times out or writes an empty or unloadable file) is never cached. Temporary files go on
-every exit (an exception, Ctrl-C); a compiler over its time budget is killed with its
-children.
+into place, with a sidecar file (``loop-KEY.json``) recording the key and the SHA-256 of
+the library's bytes. A cached library is loaded only when the sidecar's key and hash match
+its bytes (so a truncated file is rebuilt, never mapped: no SIGBUS) and, once loaded, its
+description is checked again before any call; a mismatch rebuilds. A failed build (the
+compiler fails, times out or writes an empty or unloadable file) is never cached.
+Temporary files go on every exit (an exception, Ctrl-C); a compiler over its time budget
+is killed with its children.
 
 Measured on the 2-core development machine: 0.3–1.2 s for the thesis arm's laws, 1.3–3.3 s
 for a 6- or 7-joint arm. A line on stderr says what is compiled and, when it is done, how
