@@ -410,3 +410,13 @@ def test_a_law_helper_changed_between_processes_is_a_new_build(fresh, tmp_path, 
     assert not same(first, second)
     np.testing.assert_allclose(second.q, ref.q, rtol=1e-12, atol=1e-9)
     assert len(libs(tmp_path / "cache")) == 2
+
+
+@pytest.mark.parametrize("law", ["pid", "smc", "stsmc", "ctc", "asta", "istsmc"])
+def test_every_builtin_law_is_traced_once_per_process(law):
+    """The in-process memo hits for another instance with other gains (tuning's particles
+    are not traced again), and differs for another law or an option."""
+    a, b = make(law), make(law)
+    b.gains = {k: v * 2.0 for k, v in b.gains.items()}
+    assert loop._memo(a) == loop._memo(b)
+    assert loop._memo(a) != loop._memo(make("pid" if law != "pid" else "smc"))

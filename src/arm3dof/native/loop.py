@@ -117,16 +117,18 @@ def _plain(x: Any) -> Any:
 def _memo(ctrl: Controller, *rest: Any) -> Hashable:
     """The in-process memo of a law's generated loop (:class:`~.build.Builds`): the class
     object itself, every instance attribute by value and the plain class attributes of its
-    classes, and ``rest``. Within one process a class's code does not change (a law
-    monkeypatched at run time is the exception: the memo would not see it), so the tracing,
-    0.2-0.8 s, is done once per configuration and process; across processes the key is the
-    hash of the generated source. An attribute that cannot be compared by value makes the
-    memo unique (traced every time)."""
+    classes (values; methods and descriptors are the class's code), and ``rest``. Within one
+    process a class's code does not change (a law monkeypatched at run time is the
+    exception: the memo would not see it), so the tracing, 0.2-0.8 s, is done once per
+    configuration and process; across processes the key is the hash of the generated
+    source. An instance attribute that cannot be compared by value makes the memo unique
+    (traced every time)."""
     cls = type(ctrl)
     own = tuple(sorted((k, _plain(v)) for k, v in vars(ctrl).items()
                        if k not in _NOT_CONFIG and not k.startswith("_df")))
-    klass = tuple((c, tuple(sorted((k, _plain(v)) for k, v in vars(c).items()
-                                   if not k.startswith("__") and _plain(v) is not None)))
+    klass = tuple((c, tuple(sorted((k, pv) for k, v in vars(c).items()
+                                   if not k.startswith("__")
+                                   and (pv := _plain(v)) is not None and not _has_unplain(pv))))
                   for c in cls.__mro__ if c is not object)
     memo = (cls, own, klass, casadi_version(), *rest)
     if _has_unplain(memo):
