@@ -26,7 +26,8 @@ from arm3dof.controllers import Controller, get_controller
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.exceptions import ConfigError
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.native import build, cache, loop
+from arm3dof.native import build, loop
+from arm3dof.native import cache as store
 from arm3dof.native.build import compiler
 from arm3dof.result import SimResult
 from arm3dof.scenarios import resolve_scenario
@@ -66,8 +67,8 @@ def fresh(monkeypatch, tmp_path):
     """A fresh process as far as the build goes: no library loaded, no warning said yet, no
     private cache made, temporary files under ``tmp_path / 'tmp'``."""
     monkeypatch.setattr(loop, "BUILDS", build.Builds())
-    monkeypatch.setattr(cache, "_warned", set())
-    monkeypatch.setattr(cache, "_private_dir", [])
+    monkeypatch.setattr(store, "_warned", set())
+    monkeypatch.setattr(store, "_private_dir", [])
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(tmp))
@@ -145,7 +146,7 @@ def test_a_directory_others_can_write_is_refused(fresh, tmp_path, monkeypatch, c
     assert len(warned(err)) == 1 and "writable by group or others" in warned(err)[0]
     assert same(res, reference["pid", "native"])  # natively, from the private cache
     assert libs(cache) == []
-    private = cache.cache_dir()
+    private = store.cache_dir()
     assert private != cache and stat.S_IMODE(os.stat(private).st_mode) == 0o700
     assert len(libs(private)) == 1
 
@@ -176,7 +177,7 @@ def test_a_directory_or_symlink_of_another_user_is_refused(fresh, tmp_path, monk
     link.symlink_to(mine)
     os.lchown(link, NOBODY, NOBODY)
     monkeypatch.setenv("ARM3DOF_CACHE", str(link))
-    cache._warned.clear()
+    store._warned.clear()
     run("native", "smc")
     assert "symlink owned by another user" in warned(capfd.readouterr().err)[0]
     assert libs(mine) == []
@@ -194,7 +195,7 @@ def test_a_library_file_of_another_user_is_not_loaded(fresh, tmp_path, monkeypat
     res = run("native")
     assert "owned by another user" in warned(capfd.readouterr().err)[0]
     assert same(res, reference["pid", "native"])
-    assert len(libs(cache.private())) == 1
+    assert len(libs(store.private())) == 1
 
 
 # -- planted, swapped, truncated, wrong joints ----------------------------------------------
@@ -373,7 +374,7 @@ def test_empty_or_relative_locations_use_the_private_cache(fresh, tmp_path, monk
     assert same(run("native"), reference["pid", "native"])
     assert list(wd.iterdir()) == []
     assert os.path.lexists("/.cache") == root_cache
-    private = cache.cache_dir()
+    private = store.cache_dir()
     assert private.is_absolute() and private.parent == fresh
     assert stat.S_IMODE(os.stat(private).st_mode) == 0o700
     assert len(libs(private)) == 1
