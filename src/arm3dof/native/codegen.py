@@ -140,6 +140,29 @@ def _rk4_function(structure: Structure, smooth: bool, eps: float,
     return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q + aq, v + av])
 
 
+#: the plant step's C per (arm structure, friction law, eps, baked-in parameters), made once
+#: per process: it does not depend on the law (0.15 s of tracing for the thesis arm, 0.4 s
+#: for Panda, shared by every law of a sweep or a comparison)
+_PLANTS: dict[tuple[int, bool, float, bytes | None], tuple[Structure, str]] = {}
+
+
+def _plant_c(structure: Structure, smooth: bool, eps: float,
+             pp_const: np.ndarray | None) -> str:
+    """``a3_rk4``'s C (:func:`_rk4_function` emitted), memoised in this process."""
+    fixed = None if pp_const is None else np.asarray(pp_const, dtype=float).tobytes()
+    key = (id(structure), bool(smooth), float(eps), fixed)
+    hit = _PLANTS.get(key)
+    if hit is not None and hit[0] is structure:
+        return hit[1]
+    fr = _rk4_function(structure, smooth, eps, pp_const)
+    if fr.n_instructions() > MAX_INSTRUCTIONS:
+        raise ValueError(f"the plant step would be {fr.n_instructions():,} instructions; at "
+                         f"most {MAX_INSTRUCTIONS:,} are compiled")
+    text = emit(fr, "a3_rk4")
+    _PLANTS[key] = (structure, text)
+    return text
+
+
 def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
              eps: float = 1.0, pc_const: np.ndarray | None = None,
              pp_const: np.ndarray | None = None, probe: Probe | None = None) -> LoopCode:
@@ -163,16 +186,14 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         raise ValueError(f"{ctrl.name}'s law does not trace on symbols ({why})") from None
     if probe is not None:
         _check_trace(ctrl, fc, probe)
-    fr = _rk4_function(structure, smooth, float(eps), pp_const)
     n = structure.n
-    for f in (fc, fr):
-        if f.n_instructions() > MAX_INSTRUCTIONS:
-            raise ValueError(f"{ctrl.name}'s native loop would be {f.n_instructions():,} "
-                             f"instructions ({f.name()}); at most {MAX_INSTRUCTIONS:,} are "
-                             "compiled")
+    if fc.n_instructions() > MAX_INSTRUCTIONS:
+        raise ValueError(f"{ctrl.name}'s native law would be {fc.n_instructions():,} "
+                         f"instructions; at most {MAX_INSTRUCTIONS:,} are compiled")
     header = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude()])
+    plant = _plant_c(structure, smooth, float(eps), pp_const)
     try:
-        law, plant = emit(fc, "a3_ctrl"), emit(fr, "a3_rk4")
+        law = emit(fc, "a3_ctrl")
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
     source = "\n".join([header, declarations(), law, plant])
