@@ -181,6 +181,14 @@ def test_a_directory_or_symlink_of_another_user_is_refused(fresh, tmp_path, monk
     run("native", "smc")
     assert "symlink owned by another user" in warned(capfd.readouterr().err)[0]
     assert libs(mine) == []
+    hop = tmp_path / "hop"  # our own link to that foreign one: followed, refused too
+    hop.symlink_to(link)
+    monkeypatch.setenv("ARM3DOF_CACHE", str(hop / "sub"))
+    store._warned.clear()
+    monkeypatch.setattr(loop, "BUILDS", build.Builds())
+    run("native", "smc")
+    assert "symlink owned by another user" in warned(capfd.readouterr().err)[0]
+    assert not (mine / "sub").exists()
 
 
 @ROOT_ONLY

@@ -70,24 +70,40 @@ def _make(path: Path) -> None:
         os.chmod(d, 0o700)
 
 
-def unsafe_reason(path: Path) -> str:
-    """Why ``path`` (an absolute directory) may not hold code this process loads, or "".
-
-    Refused: a symlink on the way owned by another user (not root); a directory on the
-    resolved way not owned by this user or root, or writable by group/others without the
-    sticky bit (``/tmp`` is fine); the cache directory itself not owned by this user,
-    writable by group/others, or not a directory.
-    """
-    uid = os.geteuid()
+def _links_reason(path: Path, uid: int, depth: int = 0) -> str:
+    """A symlink on the way to ``path``, followed link by link, that another user (not
+    root) owns, or ""."""
+    if depth > 40:
+        return f"{path}: too many levels of symlinks"
     cur = Path(path.anchor)
-    for part in path.parts[1:]:
+    parts = path.parts[1:]
+    for i, part in enumerate(parts):
         cur = cur / part
         try:
             st = os.lstat(cur)
         except OSError as exc:
             return f"{cur}: {exc.strerror}"
-        if stat.S_ISLNK(st.st_mode) and st.st_uid not in (uid, 0):
-            return f"{cur} is a symlink owned by another user (uid {st.st_uid})"
+        if stat.S_ISLNK(st.st_mode):
+            if st.st_uid not in (uid, 0):
+                return f"{cur} is a symlink owned by another user (uid {st.st_uid})"
+            rest = Path(os.path.normpath(Path(cur.parent, os.readlink(cur), *parts[i + 1:])))
+            return _links_reason(rest, uid, depth + 1)
+    return ""
+
+
+def unsafe_reason(path: Path, final: bool = True) -> str:
+    """Why ``path`` (an absolute directory) may not hold code this process loads, or "".
+
+    Refused: a symlink on the way owned by another user (not root); a directory on the
+    resolved way not owned by this user or root, or writable by group/others without the
+    sticky bit (``/tmp`` is fine); the cache directory itself not owned by this user,
+    writable by group/others, or not a directory. ``final=False``: ``path`` is only a
+    directory on the way (checked before creating what is below it).
+    """
+    uid = os.geteuid()
+    why = _links_reason(path, uid)
+    if why:
+        return why
     real = Path(os.path.realpath(path))
     cur = Path(real.anchor)
     for part in ("", *real.parts[1:]):
@@ -96,7 +112,7 @@ def unsafe_reason(path: Path) -> str:
             st = os.stat(cur)
         except OSError as exc:
             return f"{cur}: {exc.strerror}"
-        last = cur == real
+        last = final and cur == real
         if not stat.S_ISDIR(st.st_mode):
             return f"{cur} is not a directory"
         if st.st_uid != uid and (last or st.st_uid != 0):
@@ -136,6 +152,12 @@ def cache_dir() -> Path:
     with _dir_lock:
         if path is None:
             return fallback("(none)", why)
+        above = path
+        while not os.path.lexists(above) and above != above.parent:
+            above = above.parent
+        why = unsafe_reason(above, final=above == path)
+        if why:  # nothing is created through an unsafe way
+            return fallback(str(path), why)
         try:
             _make(path)
         except OSError as exc:
