@@ -4,7 +4,8 @@
 record) and :func:`arm3dof.simulate.simulate_cost` (only J, for tuning and sweeps) calls; it
 returns None and the reason when the native loop cannot take the problem, and the NumPy
 path, which stays the reference, runs it (:func:`closed_loop`: the same, without the
-reason). The call into C passes one struct (:data:`~arm3dof.native.interface.PROBLEM`). It can take a problem when:
+reason). The call into C passes one struct (:data:`~arm3dof.native.interface.PROBLEM`).
+It can take a problem when:
 
 * the law is written as :meth:`~arm3dof.controllers.base.Controller.control` (every built-in
   law, and a plug-in written that way) and traces on symbols;
