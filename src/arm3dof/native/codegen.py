@@ -28,10 +28,17 @@ import numpy as np
 
 from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
+from .interface import declarations
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
+__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
+
+#: Most instructions of a traced function (law or plant step) that are turned into C: about
+#: 60 bytes of C each, so the generated file stays under ~100 MB (the compiler's budget and
+#: the source bound of :mod:`arm3dof.native.build` come next). The thesis arm's plant step
+#: is ~2,100 instructions, Panda's ~8,400.
+MAX_INSTRUCTIONS = 1_500_000
 
 
 @dataclass(frozen=True)
@@ -39,13 +46,22 @@ class LoopCode:
     """Generated C and the sizes the driver needs.
 
     Attributes:
-        source: the C text (the functions ``a3_ctrl``, ``a3_rk4`` on lanes of runs).
+        source: the C text of the closed loop: ``header``, the problem's declarations
+            (:mod:`arm3dof.native.interface`), ``law`` and ``plant``.
+        header: the includes, ``A3_LANES`` and the lane helpers (:func:`~.simd.prelude`),
+            what ``law`` and ``plant`` each need.
+        law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring) — with
+            ``header``, a translation unit of its own (an exported law without the plant).
+        plant: ``a3_rk4`` alone.
         n: joints. states: the law's internal state values per run (``m n``).
         gains: gain values per run (``len(gain_names) n``). params: inertial parameters
         per model (``10 n``). has_surface: whether ``s`` is meaningful.
     """
 
     source: str
+    header: str
+    law: str
+    plant: str
     n: int
     states: int
     gains: int
@@ -124,6 +140,29 @@ def _rk4_function(structure: Structure, smooth: bool, eps: float,
     return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q + aq, v + av])
 
 
+#: the plant step's C per (arm structure, friction law, eps, baked-in parameters), made once
+#: per process: it does not depend on the law (0.15 s of tracing for the thesis arm, 0.4 s
+#: for Panda, shared by every law of a sweep or a comparison)
+_PLANTS: dict[tuple[int, bool, float, bytes | None], tuple[Structure, str]] = {}
+
+
+def _plant_c(structure: Structure, smooth: bool, eps: float,
+             pp_const: np.ndarray | None) -> str:
+    """``a3_rk4``'s C (:func:`_rk4_function` emitted), memoised in this process."""
+    fixed = None if pp_const is None else np.asarray(pp_const, dtype=float).tobytes()
+    key = (id(structure), bool(smooth), float(eps), fixed)
+    hit = _PLANTS.get(key)
+    if hit is not None and hit[0] is structure:
+        return hit[1]
+    fr = _rk4_function(structure, smooth, eps, pp_const)
+    if fr.n_instructions() > MAX_INSTRUCTIONS:
+        raise ValueError(f"the plant step would be {fr.n_instructions():,} instructions; at "
+                         f"most {MAX_INSTRUCTIONS:,} are compiled")
+    text = emit(fr, "a3_rk4")
+    _PLANTS[key] = (structure, text)
+    return text
+
+
 def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
              eps: float = 1.0, pc_const: np.ndarray | None = None,
              pp_const: np.ndarray | None = None, probe: Probe | None = None) -> LoopCode:
@@ -147,14 +186,19 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         raise ValueError(f"{ctrl.name}'s law does not trace on symbols ({why})") from None
     if probe is not None:
         _check_trace(ctrl, fc, probe)
-    fr = _rk4_function(structure, smooth, float(eps), pp_const)
     n = structure.n
+    if fc.n_instructions() > MAX_INSTRUCTIONS:
+        raise ValueError(f"{ctrl.name}'s native law would be {fc.n_instructions():,} "
+                         f"instructions; at most {MAX_INSTRUCTIONS:,} are compiled")
+    header = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude()])
+    plant = _plant_c(structure, smooth, float(eps), pp_const)
     try:
-        source = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude(),
-                             emit(fc, "a3_ctrl"), emit(fr, "a3_rk4")])
+        law = emit(fc, "a3_ctrl")
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
-    return LoopCode(source=source, n=n, states=len(ctrl.state_names) * n,
+    source = "\n".join([header, declarations(), law, plant])
+    return LoopCode(source=source, header=header, law=law, plant=plant, n=n,
+                    states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
                     has_surface=bool(ctrl.has_surface))
 
