@@ -1,4 +1,5 @@
-"""Controllers as plug-ins: the spec and interface (:mod:`.base`), the registry
+"""Controllers as plug-ins: the interface (:mod:`.base`) and what a law declares — gains
+(:mod:`.schema`), options (:mod:`.options`), theory hooks (:mod:`.theory`) — the registry
 (:mod:`.registry`: names, ``FILE.py:Class``, entry points), gain resolution
 (:mod:`.gains`), and the laws, one file each: the thesis's PID (4.22), SMC (4.20) and
 STSMC (4.13); computed torque (CTC), adaptive-gain super-twisting (ASTA) and implicit
@@ -6,6 +7,9 @@ super-twisting (ISTSMC) beyond it; and zero torque for the open-loop scenario.""
 
 from .asta import ASTA
 from .base import OPTIONS, Controller, Design, switch
+from .options import ControllerOptions
+from .schema import Gain, GainSchema
+from .theory import Theory
 from .ctc import CTC
 from .istsmc import ISTSMC
 from .openloop import OpenLoop
@@ -34,8 +38,12 @@ __all__ = [
     "PID",
     "SMC",
     "STSMC",
+    "Theory",
     "Controller",
+    "ControllerOptions",
     "Design",
+    "Gain",
+    "GainSchema",
     "OpenLoop",
     "available_controllers",
     "get_controller",

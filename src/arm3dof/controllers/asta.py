@@ -32,7 +32,9 @@ import numpy as np
 
 from .base import Controller, Design, switch
 from .registry import register
+from .schema import Gain, GainSchema
 from .stsmc import STSMC
+from .theory import Theory
 
 __all__ = ["ASTA"]
 
@@ -64,15 +66,15 @@ class ASTA(Controller):
     name = "asta"
     label = "ASTA"
     summary = "adaptive-gain super-twisting SMC (Shtessel, Taleb & Plestan, Automatica 2012)"
-    gain_names = ("k1", "k2", "c", "gamma", "mu")
-    gain_doc = {"k1": "starting (and smallest) twisting gain [N·m/(rad/s)^½]",
-                "k2": "starting (and smallest) integral gain [N·m/s]",
-                "c": "sliding-surface slope [1/s]",
-                "gamma": "adaptation rate of k1 [N·m/(rad/s)^½ per s]",
-                "mu": "band of |s| inside which the gains shrink [rad/s]"}
-    strictly_positive = frozenset({"k1"})
+    schema = GainSchema((
+        Gain("k1", "starting (and smallest) twisting gain [N·m/(rad/s)^½]", positive=True),
+        Gain("k2", "starting (and smallest) integral gain [N·m/s]"),
+        Gain("c", "sliding-surface slope [1/s]"),
+        Gain("gamma", "adaptation rate of k1 [N·m/(rad/s)^½ per s]"),
+        Gain("mu", "band of |s| inside which the gains shrink [rad/s]")))
+    #: certified with the twisting pair it adapts (:meth:`theory_gains`: their range)
+    theory = Theory(surface="c", twisting=("k1", "k2"), adaptive=True)
     options = frozenset({"law", "switching", "eps", "torque_limit", "anti_windup"})
-    has_surface = True
     default_eps = STSMC.default_eps
     cost_weight = STSMC.cost_weight
     iterations = STSMC.iterations
@@ -99,6 +101,10 @@ class ASTA(Controller):
     def k2(self) -> np.ndarray:
         """The adapted integral gain ``k2 k1(t) / k1`` [N·m/s], (B, n)."""
         return self.gains["k2"] * (self.k1 / self.gains["k1"])
+
+    def theory_gains(self) -> dict[str, np.ndarray]:
+        """The adapted pair ``k1(t)``, ``k2(t)`` (B, n) that certify checks."""
+        return {"k1": self.k1, "k2": self.k2}
 
     def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
         h, k1 = self.h, state["k1"]

@@ -21,6 +21,7 @@ import numpy as np
 
 from .base import Controller, Design
 from .registry import register
+from .schema import Gain, GainSchema
 
 __all__ = ["CTC"]
 
@@ -43,9 +44,8 @@ class CTC(Controller):
     name = "ctc"
     label = "CTC"
     summary = "computed torque: M(q)(q̈r − Kd ė − Kp e) + C(q, q̇) q̇ + G(q)"
-    gain_names = ("kp", "kd")
-    gain_doc = {"kp": "proportional [1/s² = (rad/s²)/rad]",
-                "kd": "derivative [1/s = (rad/s²)/(rad/s)]"}
+    schema = GainSchema((Gain("kp", "proportional [1/s² = (rad/s²)/rad]"),
+                         Gain("kd", "derivative [1/s = (rad/s²)/(rad/s)]")))
     options = frozenset({"torque_limit"})
     cost_weight = 0.05
     iterations = 40

@@ -40,12 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigError, InvalidGains
+from ..exceptions import Arm3dofError, ConfigError, InvalidGains
 from ..model.dynamics import Dynamics
 from ..robots.robot import Robot
 from ..tomlfile import read_toml
 from .base import Controller, Design
-from .registry import CONTROLLERS, get_controller
+from .registry import CONTROLLERS, PluginError, get_controller, plugin_where
 
 __all__ = [
     "default_caveat",
@@ -124,8 +124,19 @@ def default_gains(controller: str | type[Controller], robot: Robot, q0: np.ndarr
                   wn: float = 10.0, h: float = 0.01) -> dict[str, list[float]]:
     """Per-joint default gains of ``controller`` for ``robot`` at ``q0`` (module docstring)."""
     cls = _cls(controller)
+    if not cls.gain_names:
+        return {}
     design = design_for(robot, q0, h=h, wn=wn)
-    gains = cls.default_gains(design)
+    try:
+        gains = cls.default_gains(design)
+    except Arm3dofError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a plug-in's code: one line, the cause kept
+        raise PluginError(f"controller {plugin_where(cls)}: default_gains() raised "
+                          f"{type(exc).__name__}: {exc}") from exc
+    if not isinstance(gains, Mapping):
+        raise PluginError(f"controller {plugin_where(cls)}: default_gains() must return a "
+                          f"dict of gain name -> values, got {type(gains).__name__}")
     caveat = default_caveat(cls, design)
     if caveat:
         log.warning("%s on %s: %s; a smaller control period (--h) or `arm3dof tune %s "
@@ -134,7 +145,11 @@ def default_gains(controller: str | type[Controller], robot: Robot, q0: np.ndarr
     missing = [g for g in cls.gain_names if g not in gains]
     if missing:
         raise InvalidGains(f"{cls.name}.default_gains() gave no {', '.join(missing)}")
-    return _as_lists(gains)
+    try:
+        return _as_lists(gains)
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"controller {plugin_where(cls)}: default_gains() gave a value "
+                          f"that is not numbers ({exc})") from exc
 
 
 def default_caveat(controller: str | type[Controller], design: Design) -> str | None:

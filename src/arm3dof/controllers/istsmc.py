@@ -72,6 +72,7 @@ from .base import Controller, Design
 from .ops import Ops
 from .registry import register
 from .stsmc import STSMC
+from .theory import Theory
 
 __all__ = ["ISTSMC"]
 
@@ -117,11 +118,9 @@ class ISTSMC(Controller):
     name = "istsmc"
     label = "ISTSMC"
     summary = "implicit (backward-Euler) super-twisting SMC (Brogliato et al., IEEE TAC 2020)"
-    gain_names = STSMC.gain_names
-    gain_doc = dict(STSMC.gain_doc)
+    schema = STSMC.schema
+    theory = Theory(surface="c", twisting=("k1", "k2"))
     options = frozenset({"law", "torque_limit", "anti_windup"})
-    twisting_gains = ("k1", "k2")
-    has_surface = True
     cost_weight = STSMC.cost_weight
     iterations = STSMC.iterations
     color = "#17becf"  # cyan

@@ -12,6 +12,7 @@ import numpy as np
 
 from .base import Controller, Design
 from .registry import register
+from .schema import Gain, GainSchema
 
 __all__ = ["PID"]
 
@@ -33,10 +34,9 @@ class PID(Controller):
 
     name = "pid"
     summary = "PID with model feed-forward (thesis 4.22)"
-    gain_names = ("kp", "ki", "kd")
-    gain_doc = {"kp": "proportional [N·m/rad]", "ki": "integral [N·m/(rad·s)]",
-                "kd": "derivative [N·m·s/rad]"}
-    shared_vector = True
+    schema = GainSchema((Gain("kp", "proportional [N·m/rad]"),
+                         Gain("ki", "integral [N·m/(rad·s)]"),
+                         Gain("kd", "derivative [N·m·s/rad]")), shared_vector=True)
     cost_weight = 0.1
     iterations = 20
     color = "#1f77b4"  # blue

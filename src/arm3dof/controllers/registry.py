@@ -22,10 +22,11 @@ import importlib
 import importlib.util
 import sys
 from importlib.metadata import entry_points
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from ..exceptions import ConfigError, UnknownName
+from ..exceptions import Arm3dofError, ConfigError, UnknownName
 
 if TYPE_CHECKING:
     from .base import Controller
@@ -33,10 +34,18 @@ if TYPE_CHECKING:
 __all__ = [
     "CONTROLLERS",
     "ENTRY_POINT_GROUP",
+    "PluginError",
     "available_controllers",
     "get_controller",
+    "plugin_call",
+    "plugin_where",
     "register",
 ]
+
+
+class PluginError(ConfigError):
+    """A user's controller class failed: one line naming its file and class and the
+    exception's message (the exception itself is the ``__cause__``, for ``-v``)."""
 
 #: name -> controller class; filled by :func:`register`.
 CONTROLLERS: dict[str, type[Controller]] = {}
@@ -63,6 +72,16 @@ def register(cls: type[Controller]) -> type[Controller]:
     gains = getattr(cls, "gain_names", None)
     if not isinstance(gains, tuple) or not all(isinstance(g, str) for g in gains):
         raise ConfigError(f"controller {name!r}: `gain_names` must be a tuple of gain names")
+    from .options import OPTIONS
+
+    bad = sorted(set(getattr(cls, "options", ())) - set(OPTIONS))
+    if bad:
+        raise ConfigError(f"controller {name!r}: unknown option(s) {bad} in `options`; "
+                          f"allowed: {', '.join(OPTIONS)}")
+    cls.theory.validate(name, gains)
+    if "law" in cls.options and cls.theory.surface is None:
+        raise ConfigError(f"controller {name!r} takes the `law` option but declares no "
+                          "sliding surface gain (Theory(surface=...))")
     held = CONTROLLERS.get(name)
     if held is not None and held is not cls and _origin(held) != _origin(cls):
         raise ConfigError(f"controller name {name!r} is taken by {_origin(held)}; give "
@@ -85,14 +104,21 @@ def _load_entry_points() -> None:
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             cls = ep.load()
-        except Exception as exc:  # noqa: BLE001 - a broken plug-in must not break the rest
-            raise ConfigError(f"the controller plug-in {ep.name!r} ({ep.value}) failed to "
-                              f"load: {exc}") from None
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - must not break the rest
+            raise PluginError(f"the controller plug-in {ep.name!r} ({ep.value}) failed to "
+                              f"load: {_what(exc)}") from exc
         if getattr(cls, "name", None) != ep.name:
             raise ConfigError(f"the controller plug-in {ep.name!r} ({ep.value}) has name "
                               f"{getattr(cls, 'name', None)!r}; it must match the entry point")
         register(cls)
         cls.source = ep.value
+
+
+def _what(exc: BaseException) -> str:
+    """An exception as ``Type: message`` (``sys.exit(code)`` said as such)."""
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r}) at import"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _from_file(path_text: str, class_name: str, spec: str) -> type[Controller]:
@@ -110,10 +136,10 @@ def _from_file(path_text: str, class_name: str, spec: str) -> type[Controller]:
         sys.modules[module_name] = module
         try:
             loader_spec.loader.exec_module(module)
-        except Exception as exc:  # noqa: BLE001 - the user's code: report it on one line
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: one line
             del sys.modules[module_name]
-            raise ConfigError(f"controller {spec!r}: importing {real} failed: "
-                              f"{type(exc).__name__}: {exc}") from None
+            raise PluginError(f"controller {spec!r}: importing {real} failed: "
+                              f"{_what(exc)}") from exc
     return _class_of(module, class_name, spec, f"{real}:{class_name}")
 
 
@@ -122,6 +148,9 @@ def _from_module(module_name: str, class_name: str, spec: str) -> type[Controlle
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise ConfigError(f"controller {spec!r}: cannot import {module_name} ({exc})") from None
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: one line
+        raise PluginError(f"controller {spec!r}: importing {module_name} failed: "
+                          f"{_what(exc)}") from exc
     return _class_of(module, class_name, spec, spec)
 
 
@@ -175,3 +204,48 @@ def available_controllers() -> list[str]:
     installed plug-ins, then files loaded so far)."""
     _load_entry_points()
     return list(CONTROLLERS)
+
+
+def plugin_where(cls: type) -> str:
+    """Where a controller class comes from, for a message: ``FILE.py:Class`` (its
+    ``source``), else ``module.Class``."""
+    source = getattr(cls, "source", "")
+    return source if ":" in source else f"{cls.__module__}.{cls.__qualname__}"
+
+
+def plugin_call(ctrl: Controller, q: Any, v: Any, q_ref: Any, v_ref: Any, a_ref: Any
+                ) -> tuple[Any, Any]:
+    """``ctrl.control(...)`` for a user's law, its result checked: ``(u, s, state)`` with
+    ``u`` (and ``s``) of shape (B, n) and every state of :attr:`state_names`.
+
+    Raises:
+        PluginError: the law raised, or returned something else (file, class, message).
+    """
+    import numpy as np
+
+    where = f"controller {plugin_where(type(ctrl))}"
+    try:
+        out = ctrl.control(ctrl.ops, ctrl.gains, ctrl.state, q, v, q_ref, v_ref, a_ref)
+    except Arm3dofError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the user's code: one line, the cause kept
+        raise PluginError(f"{where}: control() raised {type(exc).__name__}: {exc}") from exc
+    if not isinstance(out, tuple) or len(out) != 3:
+        got = f"{len(out)} values" if isinstance(out, tuple) else type(out).__name__
+        raise PluginError(f"{where}: control() must return (u, s, state), got {got}")
+    u, s, state = out
+    shape = (ctrl.batch, ctrl.n)
+    for label, x in (("u", u), ("s", s)):
+        if x is None and label == "s":
+            continue
+        a = np.asarray(x) if isinstance(x, np.ndarray | float | int) else None
+        if a is None or a.shape != shape:
+            got = getattr(x, "shape", type(x).__name__)
+            raise PluginError(f"{where}: control() returned {label} of shape {got}; "
+                              f"expected {shape} (batch, joints)")
+    if not isinstance(state, Mapping) or set(state) != set(ctrl.state_names):
+        got = sorted(state) if isinstance(state, Mapping) else type(state).__name__
+        raise PluginError(f"{where}: control() returned the state {got}; expected a dict "
+                          f"of {sorted(ctrl.state_names)} (its state_names)")
+    ctrl.state = dict(state)
+    return u, s

@@ -9,6 +9,8 @@ import numpy as np
 
 from .base import Controller, Design, switch
 from .registry import register
+from .schema import Gain, GainSchema
+from .theory import Theory
 
 __all__ = ["SMC"]
 
@@ -24,16 +26,19 @@ class SMC(Controller):
     :meth:`Design.pd_gains` (``Kp``, ``Kd``): near the surface the law is PD with
     ``Kp = (k + η/ε) c`` and ``Kd = k + η/ε``, so ``c = Kp/Kd``, ``k = 0.8 Kd`` and
     ``η = 0.2 Kd ε`` (a fifth of the gain in the switching term).
+
+    Describing function (its :attr:`theory`): ``k + η N_sw(A)``, the linear term and the
+    switching function's describing function (``4/(πA)`` for sign; computed for tanh, sat).
     """
 
     name = "smc"
     summary = "sliding-mode control with model feed-forward (thesis 4.20)"
-    gain_names = ("eta", "k", "c")
-    gain_doc = {"eta": "switching gain [N·m]", "k": "proportional surface gain [N·m·s/rad]",
-                "c": "sliding-surface slope [1/s]"}
+    schema = GainSchema((Gain("eta", "switching gain [N·m]"),
+                         Gain("k", "proportional surface gain [N·m·s/rad]"),
+                         Gain("c", "sliding-surface slope [1/s]")))
+    theory = Theory(surface="c", reaching="eta", describing=(("k", "linear"),
+                                                             ("eta", "switch")))
     options = frozenset({"law", "switching", "eps", "torque_limit", "anti_windup"})
-    has_surface = True
-    reaching_gain = "eta"
     default_eps = 0.9
     color = "#ff7f0e"  # orange
     thesis_gains = {"eta": [2.0011, 15.4403, 17.4387], "k": [2.5131, 16.8960, 1.9549],
@@ -47,12 +52,6 @@ class SMC(Controller):
         kp, kd = design.pd_gains()
         eps = cls.default_eps
         return {"eta": 0.2 * kd * eps, "k": 0.8 * kd, "c": kp / kd}
-
-    def harmonic_gain(self, joint: int, amplitude: float, omega: float) -> complex:
-        """``k + η N_sw(A)``: the linear term and the switching function's describing
-        function (``4/(πA)`` for sign; computed for tanh and sat)."""
-        g = self.gains
-        return complex(g["k"][0, joint] + g["eta"][0, joint] * self.switching_df(amplitude))
 
     def control(self, ops, g, state, q, v, q_ref, v_ref, a_ref):  # type: ignore[override]
         s = g["c"] * self.error(q, q_ref, ops) + (v - v_ref)

@@ -14,6 +14,8 @@ import numpy as np
 
 from .base import Controller, Design, switch
 from .registry import register
+from .schema import Gain, GainSchema
+from .theory import Theory
 
 __all__ = ["STSMC"]
 
@@ -40,12 +42,14 @@ class STSMC(Controller):
 
     name = "stsmc"
     summary = "super-twisting sliding-mode control with model feed-forward (thesis 4.13)"
-    gain_names = ("k1", "k2", "c")
-    gain_doc = {"k1": "proportional twisting gain [N·m/(rad/s)^½]",
-                "k2": "integral twisting gain [N·m/s]", "c": "sliding-surface slope [1/s]"}
+    schema = GainSchema((Gain("k1", "proportional twisting gain [N·m/(rad/s)^½]"),
+                         Gain("k2", "integral twisting gain [N·m/s]"),
+                         Gain("c", "sliding-surface slope [1/s]")))
+    #: describing function ``k1 N_½(A) + k2 N_sw(A) / (jω)``: the describing functions of
+    #: ``|s|^½ sw(s)`` and of the integrated ``sw(s)`` (Boiko & Fridman, IEEE TAC 2005)
+    theory = Theory(surface="c", twisting=("k1", "k2"),
+                    describing=(("k1", "root"), ("k2", "integral")))
     options = frozenset({"law", "switching", "eps", "torque_limit", "anti_windup"})
-    has_surface = True
-    twisting_gains = ("k1", "k2")
     default_eps = 0.6
     color = "#2ca02c"  # green
     thesis_gains = {"k1": [4.2638, 15.0, 18.7927], "k2": [0.10440, 0.1, 0.6321],
@@ -85,13 +89,6 @@ class STSMC(Controller):
                 f"{design.lam_max / design.lam_min:.0f}), and the tanh-smoothed twisting term "
                 "is weak near the surface, so the default gains may leave joints unsettled "
                 "after 10 s")
-
-    def harmonic_gain(self, joint: int, amplitude: float, omega: float) -> complex:
-        """``k1 N_½(A) + k2 N_sw(A) / (jω)``: the describing functions of ``|s|^½ sw(s)``
-        and of the integrated ``sw(s)`` (Boiko & Fridman, IEEE TAC 2005, for sign)."""
-        g = self.gains
-        return complex(g["k1"][0, joint] * self.switching_df(amplitude, root=True)
-                       + g["k2"][0, joint] * self.switching_df(amplitude) / (1j * omega))
 
     state_names = ("w", "prev")
 

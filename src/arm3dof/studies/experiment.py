@@ -146,14 +146,11 @@ def run_experiment(
     cycles: dict[str, list[LimitCycle | None]] = {}
     for cls in classes:
         name = cls.name
-        if cls is OpenLoop:
-            ctrl: Controller = OpenLoop(dyn)
-            table: dict[str, list[float]] = {}
-            opts[name] = {}
-        else:
-            table = resolve_gains(cls, robot, setup.q0, gains, h=sc.h)
-            opts[name] = options_for(cls, robot, given)
-            ctrl = cls(dyn, table, **opts[name])
+        # a law without gains (open loop) takes none from any gain source
+        table = resolve_gains(cls, robot, setup.q0, gains if cls.gain_names else None,
+                              h=sc.h)
+        opts[name] = options_for(cls, robot, given)
+        ctrl = cls(dyn, table, **opts[name])
         res = simulate(
             plant_dyn, ctrl, sc.reference, setup.q0, setup.v0,
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=setup.friction,
