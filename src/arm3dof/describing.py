@@ -123,8 +123,11 @@ def predict(controller: _Law, q_settled: np.ndarray, tau_a: float,
             h: float) -> list[LimitCycle | None] | None:
     """The predicted limit cycle of each joint of ``controller`` (row 0 of its batch) about
     the settled pose ``q_settled`` [rad] with an actuator lag ``tau_a`` [s], or None when
-    the law has no describing function (:meth:`Controller.harmonic_gain`)."""
-    if controller.harmonic_gain(0, 1.0, 1.0) is None or "c" not in controller.gains:
+    the law has no describing function (:meth:`Controller.harmonic_gain`) or no sliding
+    surface (the gain ``c`` of ``s = c∘e + ė`` its theory declares,
+    :class:`~arm3dof.controllers.theory.Theory`)."""
+    surface = getattr(getattr(controller, "theory", None), "surface", None)
+    if controller.harmonic_gain(0, 1.0, 1.0) is None or surface not in controller.gains:
         return None
     m = controller.model.mass_matrix(np.asarray(q_settled, dtype=float))[0]
     b = np.diag(np.linalg.inv(m))
@@ -133,6 +136,6 @@ def predict(controller: _Law, q_settled: np.ndarray, tau_a: float,
         def gain(a: float, w: float, j: int = j) -> complex:
             return complex(controller.harmonic_gain(j, a, w))  # type: ignore[arg-type]
 
-        out.append(limit_cycle(gain, float(b[j]), float(controller.gains["c"][0, j]),
+        out.append(limit_cycle(gain, float(b[j]), float(controller.gains[surface][0, j]),
                                tau_a, h))
     return out

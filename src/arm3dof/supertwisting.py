@@ -6,14 +6,20 @@ The algorithm with a perturbation whose derivative is bounded by ``L``:
 
 Everything here is homogeneous: with ``α = κ1/√L`` and ``β = κ2/L`` each condition is a
 region of the (α, β) plane, and each function also gives ``L_max``, the largest bound the
-gains ``(κ1, κ2)`` tolerate under it (the certificate's margin is ``L_max/L − 1``).
+gains ``(κ1, κ2)`` tolerate under it (the certificate's margin is ``L_max/L − 1``). The
+functions compute it in units where ``κ2 = 1`` (``L_max(κ1, κ2) = κ2 L_max(κ1/√κ2, 1)``), so
+gains of any size (1e-300 or 1e300) give a number, never an overflow.
 
 * **Levant's setting** (Levant, *Automatica* 34(3), 1998; *IJC* 76(9/10), 2003):
   ``κ1 = 1.5 √L, κ2 = 1.1 L`` — a recommended choice, not a region; gains *at or above* it
-  in both entries are reported as meeting it (``α >= 1.5, β >= 1.1``).
+  in both entries are reported as meeting it (``α >= 1.5, β >= 1.1``, equality included:
+  the setting itself is in). Seeber & Horn proved it stable ("Stability proof for a
+  well-established super-twisting parameter setting", *Automatica* 84, 2017).
 * **Levant's sufficient condition** (Levant, *IJC* 58(6), 1993):
   ``κ2 > L`` and ``κ1² >= 4 L (κ2 + L) / (κ2 − L)``.
-* **Moreno & Osorio's quadratic Lyapunov function** (*IEEE TAC* 57(4), 2012): with
+* **Moreno & Osorio's quadratic Lyapunov function** (*IEEE TAC* 57(4), 2012), as the
+  best bound any quadratic function gives (the LMI below, feasible for *some* ``P``), not
+  the formula of the paper's fixed ``P``, which certifies less: with
   ``ζ = (|s|^½ sgn s, z)`` the system is ``ζ̇ = (A ζ + B ρ̃)/|ζ1|``, ``A = [[−κ1/2, ½],
   [−κ2, 0]]``, ``B = (0, 1)ᵀ``, ``ρ̃ = |ζ1| ρ̇``, ``|ρ̃| <= L |ζ1|``. A strict Lyapunov
   function ``V = ζᵀPζ`` proving finite-time stability exists iff the S-procedure LMI
@@ -21,8 +27,9 @@ gains ``(κ1, κ2)`` tolerate under it (the certificate's margin is ``L_max/L �
   bounded-real lemma is ``‖L C (sI − A)⁻¹ B‖∞ < 1`` with ``C (sI − A)⁻¹ B = 1/(2s² + κ1 s +
   κ2)``. Minimising ``|κ2 − 2ω² + jκ1ω|`` over ω gives the closed form (derived here):
   ``L < κ2`` if ``κ1² >= 4κ2``, else ``L² < κ1² (8κ2 − κ1²)/16``.
-* **The necessary and sufficient boundary** in the sense of Seeber & Horn (*Automatica* 84,
-  2017, who proved Levant's setting stable by a worst-case perturbation): by homogeneity
+* **The necessary and sufficient boundary** of Seeber & Horn ("Necessary and sufficient
+  stability criterion for the super-twisting algorithm", 15th International Workshop on
+  Variable Structure Systems, VSS 2018, Graz): by homogeneity
   one half-turn of the worst-case trajectory from ``(0, z0)`` returns to ``(0, −r z0)``
   with a ratio ``r(α, β)`` that does not depend on ``z0``, and the algorithm is stable for
   every admissible perturbation iff ``r < 1``. :func:`half_turn_ratio` computes ``r``
@@ -114,33 +121,52 @@ def _bisect(ok: Callable[[float], bool], hi: float) -> float:
     return lo
 
 
-def levant_setting(k1: float, k2: float) -> float:
+#: the largest ``κ1/√κ2`` the conditions are evaluated at: beyond it every ``L_max`` is at
+#: its limit ``κ2`` to far better than the bisection's 1e-6
+_RATIO_MAX = 1e100
+
+
+def _homogeneous(unit: Callable[[float], float]) -> Callable[[float, float], float]:
+    """``L_max(κ1, κ2) = κ2 · unit(κ1/√κ2)`` (module docstring), 0 for gains that are not
+    both > 0 and inf for infinite ones."""
+    def l_max(k1: float, k2: float) -> float:
+        k1, k2 = float(k1), float(k2)
+        if not (k1 > 0 and k2 > 0):
+            return 0.0
+        if math.isinf(k1) and math.isinf(k2):
+            return math.inf
+        a = min(k1 / math.sqrt(k2), _RATIO_MAX)
+        return k2 * unit(a)
+
+    l_max.__doc__ = unit.__doc__
+    return l_max
+
+
+@_homogeneous
+def levant_setting(a: float) -> float:
     """``L_max`` for Levant's setting: the largest L with ``k1 >= 1.5√L`` and ``k2 >= 1.1 L``."""
-    return min((k1 / 1.5) ** 2, k2 / 1.1)
+    return min((a / 1.5) ** 2, 1 / 1.1)
 
 
-def levant_sufficient(k1: float, k2: float) -> float:
+@_homogeneous
+def levant_sufficient(a: float) -> float:
     """``L_max`` of Levant's 1993 sufficient condition (``k2 > L``, ``k1² >= 4L(k2+L)/(k2−L)``)."""
-    if k1 <= 0 or k2 <= 0:
-        return 0.0
-    return _bisect(lambda el: el < k2 and k1**2 * (k2 - el) >= 4 * el * (k2 + el), k2)
+    return _bisect(lambda el: el < 1.0 and a * a * (1.0 - el) >= 4 * el * (1.0 + el), 1.0)
 
 
-def moreno_osorio(k1: float, k2: float) -> float:
-    """``L_max`` of Moreno & Osorio's quadratic Lyapunov function (module docstring)."""
-    if k1 <= 0 or k2 <= 0:
-        return 0.0
-    if k1**2 >= 4 * k2:
-        return k2
-    return math.sqrt(k1**2 * (8 * k2 - k1**2)) / 4
+@_homogeneous
+def moreno_osorio(a: float) -> float:
+    """``L_max`` of the best quadratic Lyapunov function of Moreno & Osorio's form (the LMI's
+    bound, module docstring)."""
+    if a * a >= 4.0:
+        return 1.0
+    return a * math.sqrt(8.0 - a * a) / 4
 
 
-def seeber_horn(k1: float, k2: float) -> float:
+@_homogeneous
+def seeber_horn(a: float) -> float:
     """``L_max`` of Seeber & Horn's necessary and sufficient condition (``r < 1``)."""
-    if k1 <= 0 or k2 <= 0:
-        return 0.0
-    return _bisect(lambda el: half_turn_ratio(k1 / math.sqrt(el), k2 / el) < 1.0,
-                   k2 * (1 - 1e-9))
+    return _bisect(lambda el: half_turn_ratio(a / math.sqrt(el), 1.0 / el) < 1.0, 1 - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -153,18 +179,30 @@ class Condition:
     l_max: Callable[[float, float], float]
     exact: bool  # necessary and sufficient (True) or sufficient/recommended (False)
     short: str = ""  # a table heading
+    #: whether ``L = L_max`` itself meets it (a setting: ``k2 = 1.1 L`` is in), else strict
+    inclusive: bool = False
+
+    def holds(self, bound: float, l_max: float) -> bool:
+        """Whether a bound ``L`` [same units] is inside: ``L < L_max`` (``<=`` when
+        :attr:`inclusive`, to a relative 1e-12 for the rounding of ``1.1 L``)."""
+        if self.inclusive:
+            return bool(bound <= l_max * (1 + 1e-12))
+        return bool(bound < l_max)
 
 
 #: The conditions the certificate checks, the decisive (necessary and sufficient) one first.
 CONDITIONS: tuple[Condition, ...] = (
     Condition("seeber_horn", "necessary and sufficient (Seeber & Horn)",
-              "R. Seeber, M. Horn, Automatica 84 (2017)", seeber_horn, True, "N&S (Seeber-Horn)"),
-    Condition("moreno_osorio", "Moreno & Osorio (quadratic Lyapunov function)",
+              "R. Seeber, M. Horn, 15th Int. Workshop on Variable Structure Systems "
+              "(VSS 2018)", seeber_horn, True, "N&S (Seeber-Horn)"),
+    Condition("moreno_osorio", "Moreno & Osorio (best quadratic Lyapunov function, LMI)",
               "J. A. Moreno, M. Osorio, IEEE TAC 57(4) (2012)", moreno_osorio, False,
               "Moreno-Osorio"),
     Condition("levant_1993", "Levant's sufficient condition",
               "A. Levant, Int. J. Control 58(6) (1993)", levant_sufficient, False,
               "Levant 1993"),
     Condition("levant_setting", "Levant's setting k1 = 1.5√L, k2 = 1.1L",
-              "A. Levant, Automatica 34(3) (1998)", levant_setting, False, "Levant setting"),
+              "A. Levant, Automatica 34(3) (1998); proved stable by R. Seeber, M. Horn, "
+              "Automatica 84 (2017)", levant_setting, False, "Levant setting",
+              inclusive=True),
 )

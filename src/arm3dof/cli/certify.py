@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ..controllers import CONTROLLERS, get_controller
 from ..controllers.gains import gains_origin
 from ..outputs.atomic import atomic_write_json
 from ..outputs.rundir import Staging, choose_out_dir
-from ..studies.certify import Certificate, Verdict, certify
+from ..studies.certify import Certificate, CertificatePlan, Verdict, plan_certificate
 from .common import (
     add_controller_options,
     add_robot_arguments,
@@ -23,7 +25,7 @@ from .common import (
     seed,
 )
 
-__all__ = ["add_parser", "certificate_table"]
+__all__ = ["add_parser", "certificate_table", "certify_manifest"]
 
 
 def _cell(v: Verdict) -> str:
@@ -55,21 +57,42 @@ def certificate_table(cert: Certificate) -> str:
     return "\n".join(lines)
 
 
+def certify_manifest(plan: CertificatePlan, command: Sequence[str]) -> dict[str, Any]:
+    """``manifest.json`` of a certificate directory: what was certified, and the marker that
+    says arm3dof wrote the directory (so ``--force`` may replace it)."""
+    from ..outputs.manifest import SCHEMA, controller_record
+    from ..version import __version__
+
+    robot, sc = plan.robot, plan.setup.scenario
+    return {"schema": SCHEMA, "kind": "certify", "arm3dof": __version__,
+            "command": list(command),
+            "robot": {"name": robot.name, "urdf": str(robot.urdf_path),
+                      "joints": list(robot.joint_names)},
+            "scenario": {"name": sc.name, "duration": sc.duration, "h": sc.h,
+                         "seed": sc.seed},
+            "controllers": {plan.controller.name: controller_record(
+                plan.controller, plan.table, plan.options)},
+            "certify": {"runs": plan.runs, "seed": plan.seed}}
+
+
 def cmd_certify(args: argparse.Namespace) -> int:
     robot = load_robot_from(args)
     scenario = load_scenario_from(args, args.scenario)
     cls = get_controller(args.controller)
     out = choose_out_dir(args.out, f"certify-{cls.name}-{scenario.name}", args.force)
+    plan = plan_certificate(robot, scenario, cls, args.gains, samples=args.samples,
+                            seed=args.seed, options=controller_options(args))
     print(f"certifying {cls.display_name()} ({gains_origin(cls, robot, args.gains)}) on "
-          f"{scenario.name}: {args.samples + 1} runs …", file=sys.stderr, flush=True)
-    cert = certify(robot, scenario, cls, args.gains, samples=args.samples, seed=args.seed,
-                   options=controller_options(args))
+          f"{scenario.name}: {plan.runs} runs …", file=sys.stderr, flush=True)
+    cert = plan.run()
     others = {}
     if cls.thesis_gains is not None and robot.is_thesis_arm() and args.gains is not None:
         others["the thesis's gains"] = {k: list(map(float, v if isinstance(v, list) else [v]))
                                         for k, v in cls.thesis_gains.items()}
     with Staging(out) as stage:
-        files = [atomic_write_json(stage.dir / "certificate.json", cert.as_dict()).name]
+        files = [atomic_write_json(stage.dir / "certificate.json", cert.as_dict()).name,
+                 atomic_write_json(stage.dir / "manifest.json",
+                                   certify_manifest(plan, getattr(args, "argv", ()))).name]
         from ..viz.certificate import write_certificate_figures
 
         files += [p.name for p in write_certificate_figures(cert, stage.dir, others)]
@@ -81,6 +104,13 @@ def cmd_certify(args: argparse.Namespace) -> int:
     print(cert.method)
     print()
     print(certificate_table(cert))
+    ranged = [j for j in cert.joints if j.gain_range]
+    if ranged:
+        print("\nthe law adapts its gains; checked at the smallest values over the runs, "
+              "which ranged:")
+        for j in ranged:
+            print(f"  {j.joint}: " + ", ".join(f"{g} {lo:.4g}–{hi:.4g}"
+                                                for g, (lo, hi) in j.gain_range.items()))
     inside = [j.joint for j in cert.joints if j.verdicts[0].inside]
     print()
     print("in, +m %: the gains tolerate a bound m % above L; out, ×f: L is f times what they "
@@ -94,16 +124,16 @@ def cmd_certify(args: argparse.Namespace) -> int:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add ``certify`` to the command's subparsers."""
-    laws = [n for n, c in CONTROLLERS.items()
-            if c.twisting_gains is not None or c.reaching_gain is not None]
+    laws = [n for n, c in CONTROLLERS.items() if c.theory.kind is not None]
     p = sub.add_parser(
         "certify", help="check a sliding-mode law's gains against the stability theory",
         description="Estimate, per joint, the bound L on the derivative of the perturbation "
                     "the sliding dynamics see (nominal plant and sampled plants), and check "
                     "the gains against the super-twisting conditions of Seeber & Horn "
-                    "(necessary and sufficient), Moreno & Osorio, Levant (1993) and Levant's "
-                    "setting (or SMC's reaching condition). Writes certificate.json and a "
-                    "k1–k2 plot per joint.",
+                    "(necessary and sufficient, VSS 2018), Moreno & Osorio (the best "
+                    "quadratic Lyapunov function), Levant (1993) and Levant's setting (or "
+                    "SMC's reaching condition), for the gains the law declares. Writes "
+                    "certificate.json, manifest.json and a k1–k2 plot per joint.",
         epilog="examples:\n  arm3dof certify stsmc\n"
                "  arm3dof certify stsmc --gains runs/tune-stsmc-step-…/gains.toml\n"
                "  arm3dof certify smc --scenario disturbance --samples 16",

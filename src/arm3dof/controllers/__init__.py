@@ -7,16 +7,16 @@ super-twisting (ISTSMC) beyond it; and zero torque for the open-loop scenario.""
 
 from .asta import ASTA
 from .base import OPTIONS, Controller, Design, switch
-from .options import ControllerOptions
-from .schema import Gain, GainSchema
-from .theory import Theory
 from .ctc import CTC
 from .istsmc import ISTSMC
 from .openloop import OpenLoop
+from .options import ControllerOptions
 from .pid import PID
 from .registry import CONTROLLERS, available_controllers, get_controller, register
+from .schema import Gain, GainSchema
 from .smc import SMC
 from .stsmc import STSMC
+from .theory import Theory
 
 # Listing order (``arm3dof controllers``, ``--controllers all``) is registration order: the
 # thesis's three laws first, then those beyond it (the imports above register asta, which
@@ -38,13 +38,13 @@ __all__ = [
     "PID",
     "SMC",
     "STSMC",
-    "Theory",
     "Controller",
     "ControllerOptions",
     "Design",
     "Gain",
     "GainSchema",
     "OpenLoop",
+    "Theory",
     "available_controllers",
     "get_controller",
     "register",

@@ -19,13 +19,14 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from ..exceptions import ConfigError, InvalidGains
+from ..exceptions import InvalidGains
 from ..model.dynamics import Dynamics
+from .declare import complete
 from .design import SLOW_RATE, Design
 from .ops import NumpyOps, Ops
-from .options import OPTIONS, ControllerOptions
+from .options import OPTIONS, ControllerOptions, select_options
 from .schema import GainSchema
-from .theory import Theory
+from .theory import Theory, switching_df
 
 __all__ = ["OPTIONS", "SLOW_RATE", "Controller", "Design", "GainArray", "switch"]
 
@@ -101,28 +102,9 @@ class Controller(ABC):
     has_surface: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kw: Any) -> None:
-        """Complete the declaration: schema from ``gain_names`` (or the reverse), theory
-        from ``twisting_gains``/``reaching_gain``/``has_surface`` (or the reverse)."""
+        """Complete the declaration (:func:`~.declare.complete`)."""
         super().__init_subclass__(**kw)
-        own = vars(cls)
-        if "schema" not in own and "gain_names" in own:
-            cls.schema = GainSchema.of(
-                cls.gain_names, getattr(cls, "gain_doc", {}), getattr(cls, "strictly_positive",
-                                                                      ()),
-                shared_vector=bool(getattr(cls, "shared_vector", False)),
-                bound_factors=tuple(getattr(cls, "bound_factors", (0.2, 5.0))))  # type: ignore[arg-type]
-        if hasattr(cls, "schema"):
-            cls.gain_names, cls.gain_doc = cls.schema.names, cls.schema.doc
-            cls.strictly_positive = cls.schema.positive
-        legacy = {"twisting_gains", "reaching_gain", "has_surface"} & set(own)
-        if "theory" not in own and legacy:
-            surface = ("c" if cls.has_surface and "c" in getattr(cls, "gain_names", ())
-                       else None)
-            cls.theory = Theory(surface=surface, twisting=cls.twisting_gains,
-                                reaching=cls.reaching_gain, describing=cls.theory.describing)
-        t = cls.theory
-        cls.twisting_gains, cls.reaching_gain = t.twisting, t.reaching
-        cls.has_surface = bool(cls.has_surface or t.surface is not None)
+        complete(cls)
 
     @classmethod
     def display_name(cls) -> str:
@@ -143,14 +125,7 @@ class Controller(ABC):
         (:meth:`Design.slowest_rate`), as at a configuration where two joint axes line up.
         A law overrides it (STSMC's is stricter; computed torque has none).
         """
-        rate = design.slowest_rate()
-        if rate >= SLOW_RATE:
-            return None
-        return (f"with diagonal gains this arm's slowest mode decays at about {rate:.2g} 1/s "
-                f"at h = {design.h:g} s (its joints are coupled: λ_max/λ_min = "
-                f"{design.lam_max / design.lam_min:.0f}), so the default gains may leave "
-                "joints unsettled after 10 s (computed torque, ctc, decouples the joints and "
-                "does not depend on it)")
+        return design.diagonal_caveat()
 
     @classmethod
     def default_bounds(cls, design: Design,
@@ -161,11 +136,7 @@ class Controller(ABC):
     @classmethod
     def select_options(cls, options: Mapping[str, Any]) -> dict[str, Any]:
         """The entries of ``options`` this law takes, without the unset (None) ones."""
-        unknown = sorted(set(options) - set(OPTIONS))
-        if unknown:
-            raise ConfigError(f"unknown controller option(s) {unknown}; allowed: "
-                              f"{', '.join(OPTIONS)}")
-        return {k: v for k, v in options.items() if k in cls.options and v is not None}
+        return select_options(cls.options, options)
 
     # -- an instance ----------------------------------------------------------------------
     def __init__(self, model: Dynamics, gains: Mapping[str, GainArray], **options: Any) -> None:
@@ -202,7 +173,7 @@ class Controller(ABC):
     # -- the gain vector (tuning) ---------------------------------------------------------
     @classmethod
     def vector_layout(cls, n: int, per_joint: bool = False) -> list[tuple[str, int]]:
-        """How a flat gain vector (PSO's particle) maps to gains (:meth:`GainSchema.vector_layout`)."""
+        """How a flat gain vector (PSO's particle) maps to gains: ``[(name, size), ...]``."""
         return cls.schema.vector_layout(n, per_joint)
 
     @classmethod
@@ -249,10 +220,8 @@ class Controller(ABC):
         ``θ̈r − c∘ė`` (``full``, ``c`` the surface gain its theory declares), from the
         controller's model; ``g`` the gains."""
         surface = self.theory.surface
-        if self.law == "full" and surface is None:
-            raise InvalidGains(f"{self.name}: law 'full' needs a sliding surface (declare "
-                               "Theory(surface=GAIN))")
-        acc = a_ref - g[surface] * (v - v_ref) if self.law == "full" else a_ref
+        acc = a_ref if self.law != "full" or surface is None else a_ref - g[surface] * (
+            v - v_ref)  # a law takes "full" only with a surface (the registry checks)
         return ops.rnea(q, ops.zeros(), acc) + ops.coriolis_times(q, v, v_ref)
 
     def saturate(self, u: Any, ops: Ops | None = None) -> Any:
@@ -319,18 +288,8 @@ class Controller(ABC):
 
     def switching_df(self, amplitude: float, root: bool = False) -> float:
         """The describing function of ``sw(s)`` (or, with ``root``, of ``|s|^½ sw(s)``) at
-        ``amplitude`` [rad/s], for this law's switching and eps; cached per amplitude."""
-        from ..describing import static_df
-
-        cache: dict[tuple[float, bool], float] = self.__dict__.setdefault("_df_cache", {})
-        key = (float(amplitude), root)
-        if key not in cache:
-            def f(x: np.ndarray) -> np.ndarray:
-                sw = switch(x, self.switching, self.eps)  # type: ignore[arg-type]
-                return np.sqrt(np.abs(x)) * sw if root else sw
-
-            cache[key] = static_df(f, amplitude)
-        return cache[key]
+        ``amplitude`` [rad/s], for this law's switching and eps (:func:`.theory.switching_df`)."""
+        return switching_df(self.switching, self.eps, float(amplitude), bool(root))
 
     def harmonic_gain(self, joint: int, amplitude: float, omega: float) -> complex | None:
         """The law's describing function at ``joint``: the first-harmonic gain from

@@ -104,3 +104,16 @@ class Design:
         :meth:`pd_rates` [1/s]: ``min(a / b, b λ_min / 2)``."""
         a, b = self.pd_rates()
         return min(a / b, 0.5 * b * float(self.lam_min))
+
+    def diagonal_caveat(self) -> str | None:
+        """Why diagonal default gains may not settle this arm, or None: its slowest mode
+        under them (:meth:`slowest_rate`) decays slower than :data:`SLOW_RATE` at the
+        control period, as at a configuration where two joint axes line up."""
+        rate = self.slowest_rate()
+        if rate >= SLOW_RATE:
+            return None
+        return (f"with diagonal gains this arm's slowest mode decays at about {rate:.2g} 1/s "
+                f"at h = {self.h:g} s (its joints are coupled: λ_max/λ_min = "
+                f"{self.lam_max / self.lam_min:.0f}), so the default gains may leave "
+                "joints unsettled after 10 s (computed torque, ctc, decouples the joints and "
+                "does not depend on it)")

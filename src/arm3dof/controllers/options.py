@@ -37,6 +37,7 @@ __all__ = [
     "option_flag",
     "options_for",
     "options_from_namespace",
+    "select_options",
     "takers",
     "torque_limits",
     "unused_options",
@@ -185,9 +186,10 @@ def option_flag(name: str) -> str:
 
 def takers(name: str, controllers: Mapping[str, type[Controller]] | None = None) -> str:
     """The registered laws that take option ``name``, comma-separated (or ``none``)."""
-    if controllers is None:
-        from .registry import CONTROLLERS as controllers
-    names = [n for n, c in controllers.items() if name in c.options]
+    from .registry import CONTROLLERS
+
+    names = [n for n, c in (CONTROLLERS if controllers is None else controllers).items()
+             if name in c.options]
     return ", ".join(names) or "none"
 
 
@@ -195,15 +197,15 @@ def add_option_arguments(parser: argparse.ArgumentParser,
                          controllers: Mapping[str, type[Controller]] | None = None) -> None:
     """Add one flag per option to ``parser`` (the group "controller options"); the help says
     which of ``controllers`` (default: the registered ones) take each."""
-    if controllers is None:
-        from .registry import CONTROLLERS as controllers
+    from .registry import CONTROLLERS
+
+    laws = CONTROLLERS if controllers is None else controllers
     g = parser.add_argument_group("controller options", "each law takes the options it lists "
                                   "(`arm3dof controllers`); the others ignore them")
-    eps = ", ".join(f"{c.default_eps:g} {n}" for n, c in controllers.items()
-                    if "eps" in c.options)
+    eps = ", ".join(f"{c.default_eps:g} {n}" for n, c in laws.items() if "eps" in c.options)
     for f in fields(ControllerOptions):
         meta = f.metadata
-        text = meta["help"].format(takers=takers(f.name, controllers), eps=eps)
+        text = meta["help"].format(takers=takers(f.name, laws), eps=eps)
         kw: dict[str, Any] = {"help": text}
         if meta["action"]:
             kw.update(dest=f.name, action=meta["action"])
@@ -251,6 +253,20 @@ def torque_limits(robot: Robot, spec: float | Sequence[float] | str | None
     return [float(x) for x in eff]
 
 
+def select_options(takes: Iterable[str], options: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of ``options`` named in ``takes``, without the unset (None) ones.
+
+    Raises:
+        ConfigError: an unknown option name.
+    """
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise ConfigError(f"unknown controller option(s) {unknown}; allowed: "
+                          f"{', '.join(OPTIONS)}")
+    takes = frozenset(takes)
+    return {k: v for k, v in options.items() if k in takes and v is not None}
+
+
 def options_for(cls: type[Controller], robot: Robot,
                 options: Mapping[str, Any]) -> dict[str, Any]:
     """The options of ``options`` that law ``cls`` takes (unset ones dropped), torque limits
@@ -259,11 +275,7 @@ def options_for(cls: type[Controller], robot: Robot,
     Raises:
         ConfigError: an unknown option name, or a bad torque-limit string.
     """
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        raise ConfigError(f"unknown controller option(s) {unknown}; allowed: "
-                          f"{', '.join(OPTIONS)}")
-    out = {k: v for k, v in options.items() if k in cls.options and v is not None}
+    out = select_options(cls.options, options)
     if "torque_limit" in out:
         out["torque_limit"] = torque_limits(robot, out["torque_limit"])
     return out

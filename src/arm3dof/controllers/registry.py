@@ -21,8 +21,8 @@ import hashlib
 import importlib
 import importlib.util
 import sys
-from importlib.metadata import entry_points
 from collections.abc import Mapping
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,6 +38,7 @@ __all__ = [
     "available_controllers",
     "get_controller",
     "plugin_call",
+    "plugin_probe",
     "plugin_where",
     "register",
 ]
@@ -249,3 +250,25 @@ def plugin_call(ctrl: Controller, q: Any, v: Any, q_ref: Any, v_ref: Any, a_ref:
                           f"of {sorted(ctrl.state_names)} (its state_names)")
     ctrl.state = dict(state)
     return u, s
+
+
+def plugin_probe(ctrl: Controller, q0: Any, v0: Any, h: float = 0.01) -> None:
+    """Evaluate a user's law once on NumPy at ``(q0, v0)`` (reference = ``q0``, at rest) and
+    check what it returns (:func:`plugin_call`), before a backend traces or runs it; the
+    instance is reset afterwards. Built-in laws are not probed.
+
+    Raises:
+        PluginError: the law raised or returned something else than ``(u, s, state)``.
+    """
+    import numpy as np
+
+    if type(ctrl).__module__.startswith("arm3dof.controllers.") or np.size(q0) != ctrl.n:
+        return
+    q = np.broadcast_to(np.asarray(q0, dtype=float), (ctrl.batch, ctrl.n)).copy()
+    v = np.broadcast_to(np.asarray(v0, dtype=float), (ctrl.batch, ctrl.n)).copy()
+    zero = np.zeros(ctrl.n)
+    ctrl.reset(h)
+    try:
+        ctrl.compute(q, v, q[0], zero, zero, False)
+    finally:
+        ctrl.reset(h)

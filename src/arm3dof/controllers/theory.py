@@ -17,11 +17,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
+
+import numpy as np
 
 from ..exceptions import ConfigError
 
-__all__ = ["DESCRIBING_TERMS", "Theory"]
+__all__ = ["DESCRIBING_TERMS", "Theory", "switching_df"]
 
 #: The terms a describing function is built of, each a gain times a first-harmonic gain
 #: from ``s = A sin ωt``: ``linear`` (1), ``switch`` (``N_sw(A)`` of the law's switching
@@ -106,3 +109,18 @@ class Theory:
             else:
                 total += k * df(amplitude, False) / (1j * omega)
         return complex(total)
+
+
+@lru_cache(maxsize=4096)
+def switching_df(kind: str, eps: float, amplitude: float, root: bool = False) -> float:
+    """The describing function of the switching function ``sw`` of ``kind`` and ``eps``
+    (or, with ``root``, of ``|s|^½ sw(s)``) at ``amplitude`` [rad/s]
+    (:func:`arm3dof.describing.static_df`)."""
+    from ..describing import static_df
+    from .base import switch
+
+    def f(x: np.ndarray) -> np.ndarray:
+        sw = switch(x, kind, eps)  # type: ignore[arg-type]
+        return np.sqrt(np.abs(x)) * sw if root else sw
+
+    return static_df(f, amplitude)

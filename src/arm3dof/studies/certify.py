@@ -25,7 +25,14 @@ every possible one; with ``tanh``/``sat`` switching it describes the law outside
 boundary layer.
 
 **SMC's reaching condition** ``b̲ η > max |φ|`` is checked the same way for a law with a
-``reaching_gain``.
+reaching gain.
+
+**Which gains.** Certify reads what a law declares in its
+:class:`~arm3dof.controllers.theory.Theory` — the surface gain ``c``, the twisting pair or
+the reaching gain, whatever their names — so a plug-in is certified like the built-ins. A
+law that adapts its gains during a run (``adaptive``: ASTA) is checked with the smallest
+values they take over the runs (the worst case for conditions that ask for large gains),
+and the range they take is reported beside the verdict (``gain_range``).
 """
 
 from __future__ import annotations
@@ -51,7 +58,8 @@ from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate
 from ..supertwisting import CONDITIONS
 
-__all__ = ["Certificate", "JointCertificate", "Verdict", "certify", "perturbation"]
+__all__ = ["Certificate", "CertificatePlan", "JointCertificate", "Verdict", "certify",
+           "perturbation", "plan_certificate"]
 
 
 @dataclass(frozen=True)
@@ -77,8 +85,10 @@ class JointCertificate:
             ``|φ|`` [rad/s²] (reaching), the largest over the runs.
         bound_q99: the 99th percentile of the same samples.
         b_min, b_max: the input gain ``(M⁻¹)_jj`` over the runs [1/(kg·m²)].
-        gains: the gains checked (``k1``/``k2`` or ``eta``).
+        gains: the gains checked (the twisting pair or the reaching gain, by the names
+            the law declares; for an adaptive law the smallest values over the runs).
         verdicts: one per condition.
+        gain_range: for an adaptive law, ``name -> (min, max)`` over the runs; else empty.
     """
 
     joint: str
@@ -88,6 +98,7 @@ class JointCertificate:
     b_max: float
     gains: dict[str, float]
     verdicts: tuple[Verdict, ...]
+    gain_range: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -115,16 +126,19 @@ def perturbation(res: SimResult, ctrl: Controller, plant: Dynamics | PlantBatch,
 
     Args:
         res: the simulation (``ctrl``'s batch).
-        ctrl: the controller it ran (its feed-forward and surface slope ``c`` are used).
+        ctrl: the controller it ran (its feed-forward and the surface gain its theory
+            declares are used).
         plant: the plant's dynamics (a stack of plants applies its own friction: pass
             ``friction=None``).
         friction: the plant's friction (None: none).
         tau_d: the disturbance torques it saw, (T, n), or None.
     """
-    if "c" not in ctrl.gains:
-        raise ConfigError(f"{ctrl.name} has no sliding surface (gain c) to certify")
+    surface = ctrl.theory.surface
+    if surface is None:
+        raise ConfigError(f"{ctrl.name} declares no sliding surface (Theory(surface=GAIN)) "
+                          "to certify")
     batch, steps, n = res.q.shape
-    c = ctrl.gains["c"]
+    c = ctrl.gains[surface]
     phi = np.full((batch, steps, n), np.nan)
     b = np.full((batch, steps, n), np.nan)
     eye = np.eye(n)
@@ -164,20 +178,41 @@ def perturbation(res: SimResult, ctrl: Controller, plant: Dynamics | PlantBatch,
     return phi, b
 
 
-def _verdicts(kind: str, gains: Mapping[str, float], bound: float,
+def _margin(l_max: float, bound: float) -> float:
+    """``l_max / bound − 1``; inf for a zero bound, NaN for an unknown one."""
+    if not bound > 0:
+        return math.inf if bound == 0 else math.nan
+    return l_max / bound - 1
+
+
+def _verdicts(kind: str, names: Sequence[str], gains: Mapping[str, float], bound: float,
               b_min: float) -> tuple[Verdict, ...]:
+    """The verdicts for ``gains`` (by the law's names: the reaching gain, or the twisting
+    pair in order) at the bound ``L`` and input gain ``b_min``."""
     if kind == "reaching":
-        l_max = b_min * gains["eta"]
+        l_max = b_min * gains[names[0]]
         return (Verdict("reaching", "reaching condition b η > |φ|", "Utkin, IEEE TAC 22(2) "
-                        "(1977)", bool(bound < l_max), l_max, l_max / bound - 1
-                        if bound > 0 else math.inf),)
-    k1, k2 = (b_min * gains[g] for g in ("k1", "k2"))
+                        "(1977)", bool(bound < l_max), l_max, _margin(l_max, bound)),)
+    k1, k2 = (b_min * gains[g] for g in names)
     out = []
     for cond in CONDITIONS:
         l_max = cond.l_max(k1, k2)
-        out.append(Verdict(cond.key, cond.name, cond.source, bool(bound < l_max), l_max,
-                           l_max / bound - 1 if bound > 0 else math.inf))
+        out.append(Verdict(cond.key, cond.name, cond.source, cond.holds(bound, l_max), l_max,
+                           _margin(l_max, bound)))
     return tuple(out)
+
+
+def _observe(ctrl: Controller, seen: list[dict[str, np.ndarray]]) -> None:
+    """Record ``ctrl.theory_gains()`` after every control instant of a NumPy-path run (an
+    adaptive law's checked gains over the run), by wrapping the instance's ``compute``."""
+    inner = ctrl.compute
+
+    def compute(*args: Any) -> Any:
+        out = inner(*args)
+        seen.append({k: np.array(v[0]) for k, v in ctrl.theory_gains().items()})
+        return out
+
+    setattr(ctrl, "compute", compute)  # noqa: B010 - on this instance only
 
 
 def certify(
@@ -206,31 +241,86 @@ def certify(
     Raises:
         ConfigError: a law without a condition to check, or bad gains or options.
     """
+    return plan_certificate(robot, scenario, controller, gains, samples=samples, seed=seed,
+                            options=options, plants=plants).run()
+
+
+@dataclass(frozen=True)
+class CertificatePlan:
+    """A certificate checked and ready to run (:func:`plan_certificate`): every input refused
+    before any simulation, so a command can announce the runs only once they will happen."""
+
+    robot: Robot
+    setup: ResolvedScenario
+    controller: type[Controller]
+    table: dict[str, list[float]]
+    options: dict[str, Any]
+    changes: tuple[PlantChange, ...]
+    seed: int
+
+    @property
+    def runs(self) -> int:
+        return len(self.changes)
+
+    def run(self) -> Certificate:
+        """Simulate the runs and build the certificate (module docstring)."""
+        return _run(self)
+
+
+def plan_certificate(
+    robot: Robot,
+    scenario: Scenario | ResolvedScenario,
+    controller: type[Controller],
+    gains: GainsSpec = None,
+    *,
+    samples: int = 8,
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+    plants: Sequence[PlantChange] | None = None,
+) -> CertificatePlan:
+    """Check the inputs of :func:`certify` (same arguments) and resolve the gains, options
+    and plants, without simulating.
+
+    Raises:
+        ConfigError, InvalidGains: a law without a condition to check, bad samples, gains
+            or options.
+    """
     from .sweep import draw_samples
 
-    names: tuple[str, ...]
-    if controller.twisting_gains is not None:
-        kind, names = "super-twisting", controller.twisting_gains
-    elif controller.reaching_gain is not None:
-        kind, names = "reaching", (controller.reaching_gain,)
-    else:
+    if controller.theory.kind is None:
         raise ConfigError(f"{controller.name} is neither a super-twisting law nor has a "
-                          "reaching gain: there is no condition to certify")
+                          "reaching gain: there is no condition to certify (a law declares "
+                          "them in its Theory)")
+    if controller.theory.surface is None:
+        raise ConfigError(f"{controller.name} declares no sliding surface "
+                          "(Theory(surface=GAIN)) to certify")
     if isinstance(samples, bool) or not isinstance(samples, int) or not 0 <= samples <= 1000:
         raise ConfigError(f"samples must be an integer in [0, 1000], got {samples!r}")
     setup = resolve_scenario(robot, scenario)
     sc = setup.scenario
     table = resolve_gains(controller, robot, setup.q0, gains, h=sc.h)
     opts = options_for(controller, robot, dict(options or {}))
-    nominal = Dynamics(robot)
+    controller(Dynamics(robot), table, **opts)  # refuse bad gains or options now
     draws = list(plants) if plants is not None else [
         s.change for s in draw_samples(seed, 0, samples)]
-    changes = [PlantChange(), *draws]
+    return CertificatePlan(robot, setup, controller, table, opts,
+                           (PlantChange(), *draws), seed)
+
+
+def _run(plan: CertificatePlan) -> Certificate:
+    robot, sc, controller = plan.robot, plan.setup.scenario, plan.controller
+    table, opts, changes = plan.table, plan.options, plan.changes
+    theory = controller.theory
+    kind, names = str(theory.kind), theory.checked
+    nominal = Dynamics(robot)
     phis, bs, diverged = [], [], 0
+    seen: list[dict[str, np.ndarray]] = []
     for change in changes:
         run = resolve_scenario(robot, sc, change)
         plant = nominal if run.plant_model is None else Dynamics(run.plant_model)
         ctrl = controller(nominal, table, **opts)
+        if theory.adaptive:
+            _observe(ctrl, seen)
         res = simulate(plant, ctrl, sc.reference, run.q0, run.v0, duration=sc.duration, h=sc.h,
                        substeps=sc.substeps, friction=run.friction, disturbance=sc.disturbance,
                        on_divergence="mark", backend="numpy", wrap=robot.wrap_mask(),
@@ -254,16 +344,28 @@ def certify(
         q99 = float(np.percentile(samples_j, 99)) if samples_j.size else math.nan
         b_all = np.concatenate([b[:, j] for b in bs])
         b_all = b_all[np.isfinite(b_all)]
-        b_min, b_max = float(b_all.min()), float(b_all.max())
+        b_min, b_max = ((float(b_all.min()), float(b_all.max())) if b_all.size
+                        else (math.nan, math.nan))
         g = {name_: float(np.asarray(table[name_], dtype=float).reshape(-1)[
             j if np.size(table[name_]) > 1 else 0]) for name_ in names}
+        span: dict[str, tuple[float, float]] = {}
+        if seen:  # an adaptive law: checked at the smallest values over the runs
+            for name_ in names:
+                vals = np.array([x[name_][j] for x in seen], dtype=float)
+                vals = vals[np.isfinite(vals)]
+                if vals.size:
+                    span[name_] = (float(vals.min()), float(vals.max()))
+                    g[name_] = span[name_][0]
         joints.append(JointCertificate(name, bound, q99, b_min, b_max, g,
-                                       _verdicts(kind, g, bound, b_min)))
+                                       _verdicts(kind, names, g, bound, b_min), span))
     what = "|ρ̇| = |dφ/dt|" if kind == "super-twisting" else "|φ|"
     method = (f"{what} evaluated from the plant's model at every control instant (h = {h:g} s) "
-              f"of {len(changes)} runs: the nominal plant and {len(draws)} sampled plants "
-              f"(seed {seed}); L = the largest value, the input gain b = min (M⁻¹)_jj over "
-              "the runs. Empirical: it holds for the perturbations these runs produced.")
+              f"of {len(changes)} runs: the nominal plant and {len(changes) - 1} sampled "
+              f"plants (seed {plan.seed}); L = the largest value, the input gain b = min "
+              "(M⁻¹)_jj over the runs. Empirical: it holds for the perturbations these runs "
+              "produced."
+              + (" The law adapts its gains: checked at the smallest values they took over "
+                 "the runs (their range is in gain_range)." if seen else ""))
     return Certificate(controller.name, kind, sc.name, robot.name, len(changes), diverged,
                        {k: [float(x) for x in np.asarray(v, dtype=float).reshape(-1)]
                         for k, v in table.items()}, tuple(joints), method)

@@ -24,6 +24,7 @@ import numpy as np
 from ..controllers import Controller, OpenLoop, get_controller
 from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
+from ..controllers.registry import plugin_probe
 from ..describing import LimitCycle, predict
 from ..exceptions import ConfigError
 from ..metrics import RunMetrics, run_metrics
@@ -151,6 +152,7 @@ def run_experiment(
                               h=sc.h)
         opts[name] = options_for(cls, robot, given)
         ctrl = cls(dyn, table, **opts[name])
+        plugin_probe(ctrl, setup.q0, setup.v0, sc.h)  # a user's law: one clear line
         res = simulate(
             plant_dyn, ctrl, sc.reference, setup.q0, setup.v0,
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=setup.friction,

@@ -88,11 +88,22 @@ def plot_certificate(joint: JointCertificate, marks: Mapping[str, tuple[float, f
     return fig
 
 
+def _plottable(joint: JointCertificate, marks: Mapping[str, tuple[float, float]]) -> bool:
+    """Whether the joint's plane can be drawn: a finite positive ``L`` and ``b̲``, and every
+    point within what log axes (two decades of margin each way) can show."""
+    el, b = joint.bound, joint.b_min
+    if not (math.isfinite(el) and math.isfinite(b) and el > 0 and b > 0):
+        return False
+    values = [v for p in (*marks.values(), (math.sqrt(el) / b, el / b)) for v in p]
+    return all(math.isfinite(v) and 1e-290 < v < 1e290 for v in values)
+
+
 def write_certificate_figures(cert: Certificate, out_dir: str | Path,
                               others: Mapping[str, Mapping[str, list[float]]] | None = None
                               ) -> list[Path]:
     """``certificate_<joint>.png`` per joint: the checked gains (a star) and ``others``
-    (label -> gains with the same two names) for comparison. Super-twisting laws only."""
+    (label -> gains with the same two names) for comparison. Super-twisting laws only; a
+    joint whose numbers a log plane cannot show (a diverged run, gains of 1e300) has none."""
     if cert.kind != "super-twisting":
         return []
     out = Path(out_dir)
@@ -103,6 +114,8 @@ def write_certificate_figures(cert: Certificate, out_dir: str | Path,
         for label, g in (others or {}).items():
             vals = [np.asarray(g[n], dtype=float).reshape(-1) for n in names]
             marks[label] = tuple(float(v[j] if v.size > 1 else v[0]) for v in vals)  # type: ignore[assignment]
+        if not _plottable(joint, marks):  # a diverged run or gains beyond a log axis
+            continue
         title = (f"{cert.robot} · {cert.scenario} · {joint.joint}: L = {joint.bound:.3g} "
                  f"rad/s³ (empirical), b = {joint.b_min:.3g}")
         paths.append(save_figure(plot_certificate(joint, marks, title),
