@@ -25,6 +25,7 @@ from .declare import complete
 from .design import SLOW_RATE, Design
 from .ops import NumpyOps, Ops
 from .options import OPTIONS, ControllerOptions, select_options
+from .plugin import is_builtin, plugin_call
 from .schema import GainSchema
 from .theory import Theory, switching_df
 
@@ -273,12 +274,10 @@ class Controller(ABC):
         plug-in's law that raises or returns something else than ``(u, s, state)`` of the
         right shapes is one :class:`ConfigError` naming its file and class.
         """
-        if type(self).__module__.startswith("arm3dof.controllers."):
+        if is_builtin(type(self)):
             u, s, self.state = self.control(self.ops, self.gains, self.state, q, v, q_ref,
                                             v_ref, a_ref)
             return u, s
-        from .registry import plugin_call
-
         return plugin_call(self, q, v, q_ref, v_ref, a_ref)
 
     def theory_gains(self) -> dict[str, np.ndarray]:
@@ -289,7 +288,7 @@ class Controller(ABC):
     def switching_df(self, amplitude: float, root: bool = False) -> float:
         """The describing function of ``sw(s)`` (or, with ``root``, of ``|s|^½ sw(s)``) at
         ``amplitude`` [rad/s], for this law's switching and eps (:func:`.theory.switching_df`)."""
-        return switching_df(self.switching, self.eps, float(amplitude), bool(root))
+        return switching_df(switch, self.switching, self.eps, float(amplitude), bool(root))
 
     def harmonic_gain(self, joint: int, amplitude: float, omega: float) -> complex | None:
         """The law's describing function at ``joint``: the first-harmonic gain from

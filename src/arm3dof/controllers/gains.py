@@ -45,7 +45,8 @@ from ..model.dynamics import Dynamics
 from ..robots.robot import Robot
 from ..tomlfile import read_toml
 from .base import Controller, Design
-from .registry import CONTROLLERS, PluginError, get_controller, plugin_where
+from .plugin import PluginError, plugin_where
+from .registry import CONTROLLERS, get_controller
 
 __all__ = [
     "default_caveat",

@@ -28,7 +28,9 @@ from ..exceptions import ConfigError, InvalidGains
 
 if TYPE_CHECKING:
     from ..robots.robot import Robot
-    from .base import Controller
+
+#: a law's class (``arm3dof.controllers.Controller``; not imported here: no cycle)
+Controller = Any
 
 __all__ = [
     "OPTIONS",
@@ -184,22 +186,17 @@ def option_flag(name: str) -> str:
     return f.metadata["flag"] or "--" + name.replace("_", "-")
 
 
-def takers(name: str, controllers: Mapping[str, type[Controller]] | None = None) -> str:
-    """The registered laws that take option ``name``, comma-separated (or ``none``)."""
-    from .registry import CONTROLLERS
-
-    names = [n for n, c in (CONTROLLERS if controllers is None else controllers).items()
-             if name in c.options]
+def takers(name: str, controllers: Mapping[str, type[Controller]]) -> str:
+    """The laws of ``controllers`` that take option ``name``, comma-separated (or ``none``)."""
+    names = [n for n, c in controllers.items() if name in c.options]
     return ", ".join(names) or "none"
 
 
 def add_option_arguments(parser: argparse.ArgumentParser,
-                         controllers: Mapping[str, type[Controller]] | None = None) -> None:
+                         controllers: Mapping[str, type[Controller]]) -> None:
     """Add one flag per option to ``parser`` (the group "controller options"); the help says
-    which of ``controllers`` (default: the registered ones) take each."""
-    from .registry import CONTROLLERS
-
-    laws = CONTROLLERS if controllers is None else controllers
+    which of ``controllers`` (the registered ones: ``CONTROLLERS``) take each."""
+    laws = controllers
     g = parser.add_argument_group("controller options", "each law takes the options it lists "
                                   "(`arm3dof controllers`); the others ignore them")
     eps = ", ".join(f"{c.default_eps:g} {n}" for n, c in laws.items() if "eps" in c.options)
@@ -223,15 +220,15 @@ def options_from_namespace(ns: argparse.Namespace) -> dict[str, Any]:
     return {name: getattr(ns, name) for name in ControllerOptions.names()}
 
 
-def unused_options(options: Mapping[str, Any], classes: Sequence[type[Controller]]
-                   ) -> list[tuple[str, str]]:
+def unused_options(options: Mapping[str, Any], classes: Sequence[type[Controller]],
+                   controllers: Mapping[str, type[Controller]]) -> list[tuple[str, str]]:
     """The options set (not at their default) that none of ``classes`` takes, as
-    ``(flag, laws that take it)`` pairs, for a note to the user."""
+    ``(flag, laws of controllers that take it)`` pairs, for a note to the user."""
     out = []
     for f in fields(ControllerOptions):
         if f.name in options and _is_set(options[f.name], f) and not any(
                 f.name in c.options for c in classes):
-            out.append((option_flag(f.name), takers(f.name)))
+            out.append((option_flag(f.name), takers(f.name, controllers)))
     return out
 
 

@@ -112,15 +112,15 @@ class Theory:
 
 
 @lru_cache(maxsize=4096)
-def switching_df(kind: str, eps: float, amplitude: float, root: bool = False) -> float:
-    """The describing function of the switching function ``sw`` of ``kind`` and ``eps``
-    (or, with ``root``, of ``|s|^½ sw(s)``) at ``amplitude`` [rad/s]
-    (:func:`arm3dof.describing.static_df`)."""
+def switching_df(switch: Callable[..., Any], kind: str, eps: float, amplitude: float,
+                 root: bool = False) -> float:
+    """The describing function of the switching function ``switch(s, kind, eps)`` (or,
+    with ``root``, of ``|s|^½ sw(s)``) at ``amplitude`` [rad/s]
+    (:func:`arm3dof.describing.static_df`); cached."""
     from ..describing import static_df
-    from .base import switch
 
     def f(x: np.ndarray) -> np.ndarray:
-        sw = switch(x, kind, eps)  # type: ignore[arg-type]
+        sw = switch(x, kind, eps)
         return np.sqrt(np.abs(x)) * sw if root else sw
 
     return static_df(f, amplitude)

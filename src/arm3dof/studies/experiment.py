@@ -24,7 +24,7 @@ import numpy as np
 from ..controllers import Controller, OpenLoop, get_controller
 from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
-from ..controllers.registry import plugin_probe
+from ..controllers.plugin import plugin_probe
 from ..describing import LimitCycle, predict
 from ..exceptions import ConfigError
 from ..metrics import RunMetrics, run_metrics
