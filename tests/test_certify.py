@@ -118,7 +118,8 @@ def test_certificate_of_the_thesis_gains(thesis_certificate):
         assert [v.condition for v in j.verdicts] == [
             "seeber_horn", "moreno_osorio", "levant_1993", "levant_setting"]
         for v in j.verdicts:  # the margin is consistent with the verdict
-            assert v.inside == (v.margin > 0)
+            assert v.inside == (v.margin >= 0 if v.condition == "levant_setting"
+                                else v.margin > 0)
             assert v.l_max == pytest.approx(
                 {"seeber_horn": seeber_horn, "moreno_osorio": moreno_osorio,
                  "levant_1993": levant_sufficient, "levant_setting": levant_setting}[
@@ -166,6 +167,9 @@ def test_certify_command_writes_a_verdict_and_a_plot_per_joint(tmp_path):
         assert name in text
     assert "necessary and sufficient (Seeber & Horn)" in text and "empirical" in text
     files = sorted(p.name for p in (tmp_path / "c").iterdir())
-    assert files == ["certificate.json", *(f"certificate_{n}.png" for n in ARM.joint_names)]
+    assert files == ["certificate.json", *(f"certificate_{n}.png" for n in ARM.joint_names),
+                     "manifest.json"]
+    marker = json.loads((tmp_path / "c" / "manifest.json").read_text())
+    assert marker["kind"] == "certify" and "stsmc" in marker["controllers"]
     data = json.loads((tmp_path / "c" / "certificate.json").read_text())
     assert data["controller"] == "stsmc" and len(data["joints"]) == 3

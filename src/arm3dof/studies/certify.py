@@ -203,14 +203,13 @@ def _verdicts(kind: str, names: Sequence[str], gains: Mapping[str, float], bound
 
 
 def _observe(ctrl: Controller, seen: list[dict[str, np.ndarray]]) -> None:
-    """Record ``ctrl.theory_gains()`` after every control instant of a NumPy-path run (an
-    adaptive law's checked gains over the run), by wrapping the instance's ``compute``."""
+    """Record ``ctrl.theory_gains()`` in force at every control instant of a NumPy-path run
+    (an adaptive law's checked gains over the run), by wrapping the instance's ``compute``."""
     inner = ctrl.compute
 
-    def compute(*args: Any) -> Any:
-        out = inner(*args)
+    def compute(*args: Any) -> Any:  # the gains in force at this instant, then the law
         seen.append({k: np.array(v[0]) for k, v in ctrl.theory_gains().items()})
-        return out
+        return inner(*args)
 
     setattr(ctrl, "compute", compute)  # noqa: B010 - on this instance only
 
