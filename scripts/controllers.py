@@ -32,6 +32,7 @@ from _controllers_figures import (
     figure_pso,
     figure_step,
 )
+from _controllers_scalar import K1, K2, scalar_runs
 from _controllers_study import (
     BY_PATH,
     CTRLS,
@@ -52,7 +53,7 @@ from _controllers_study import (
 
 import arm3dof
 from arm3dof import load_scenario
-from arm3dof.controllers import get_controller
+from arm3dof.controllers import ASTA, get_controller
 from arm3dof.controllers.gains import design_for, design_path
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.outputs import atomic_write_text
@@ -237,13 +238,47 @@ def section_payload(study: Study) -> list[str]:
                             "kg)")
                          + f"; at 5 kg {a[-1]} rad against {s[-1]}"
                          + ("" if rs[-1].diverged else " rad") + ".")
+    five = study.row("asta", 0.01, GAINSETS[0], "step", PAYLOADS[-1])
+    ratio = five.steady / ASTA.STEADY_ERROR  # μ/c of the defaults
     md.append("ASTA against STSMC (the target: a smaller steady error at every payload):\n")
     md += lines
     md.append("\nWhy STSMC keeps an error: its integral gain k2 is small (the thesis's 0.1 "
               "to 0.6 N·m/s, as its tanh-smoothed law needs), so the integral takes minutes "
               "to build the payload's torque, and `k1 |s|^½ tanh(s/0.6)` balances the rest "
               "with a standing s. ASTA grows k1 and k2 together while |s| stays out of its "
-              "band and so builds the integral faster; inside the band they shrink back.\n")
+              "band and so builds the integral faster; inside the band they shrink back. The "
+              "band is not a bound on the error of a run: |e| <= μ/c would hold only once s "
+              "had entered the band and stayed, and at 5 kg (h = 0.01 s, its defaults) the "
+              f"error at 10 s is {ratio:.0f} times μ/c with k1 still growing on joints 2 and "
+              "3.\n")
+    return md
+
+
+def section_accuracy() -> list[str]:
+    """ISTSMC's fixed point under an unmodelled perturbation, from the scalar runs of
+    scripts/_controllers_scalar.py (they take a few seconds)."""
+    runs = scalar_runs()
+    md = ["### Accuracy under an unmodelled perturbation\n",
+          "The implicit law's dead zone lands the *predicted* sliding variable on 0. A "
+          "perturbation d̃ its one-step model does not know (a payload, friction, a model "
+          "error) moves the real one by h·d̃ over the period, so its fixed point is "
+          "**s = h·d̃**: an accuracy of O(h·|d̃|). The explicit law integrates the "
+          "perturbation into w and keeps the O(h²·L) accuracy of second-order sliding "
+          "(Levant, IJC 58(6), 1993), L the bound on d̃'s derivative. Scalar runs "
+          f"(`scripts/_controllers_scalar.py`: ṡ = v + d̃, k1 = {K1:g}, k2 = {K2:g}, "
+          "sign switching, 10 s, the largest |s| over the last 5 s [rad/s]):\n"]
+    rows = []
+    for r in runs:
+        what = (f"{r.d0:g}" if not r.amp else
+                f"{r.d0:g} + {r.amp:g} sin({r.omega:g} t)")
+        rows.append([what, f"{r.h:g}", f"{r.explicit:.3g}", f"{r.implicit:.3g}",
+                     f"{r.h * (r.d0 + r.amp):.3g}"])
+    md.append(table(["d̃ [rad/s²]", "h [s]", "explicit law", "implicit law",
+                     "h · max abs(d̃)"], rows))
+    md.append("\nThe implicit law's largest |s| is h · max abs(d̃) to the digits shown and "
+              "falls tenfold from h = 0.01 to 0.001 s; the explicit law's falls a hundredfold (h²). On the arm a "
+              "payload the controller's model does not carry is such a perturbation (the "
+              "payload sweep below).\n")
     return md
 
 
@@ -444,6 +479,7 @@ def build(study: Study) -> str:
     md += section_laws()
     md += section_setup(study)
     md += section_h_target(study, facts)
+    md += section_accuracy()
     md += section_claim(study)
     md += section_tables(study, "step")
     md += section_tables(study, "disturbance")

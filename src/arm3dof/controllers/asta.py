@@ -15,8 +15,11 @@ is ``β = 2 ε α + λ + 4 ε²``, a Lyapunov condition in normalised units whos
 proportion (both start at, and never fall below, their given values: the paper's minimum
 ``α_m``). The gains then need no bound of the disturbance: they grow while the disturbance
 keeps ``s`` out of the band and come back down once it is gone, instead of staying at a
-worst-case value. Under a persistent load the band is where ``s`` ends: the steady position
-error is at most ``μ / c``.
+worst-case value. The band does not bound the error of a run: ``|e| <= μ/c`` would hold only
+once ``s`` had entered the band and stayed there, and under a persistent load the gain grows
+at ``γ`` per second for as long as that takes, which can outlast a run (on the thesis arm
+with a 5 kg payload at h = 0.01 s the error at 10 s is 0.0163 rad, 16 times ``μ/c``, with
+``k1`` still growing; docs/controllers.md, payload sweep).
 
 Everything else is STSMC's, so the two compare like for like: surface, feed-forward
 (``law = "full"`` adds ``−M c∘ė``), switching ``sw`` (``tanh(s/0.6)`` by default, as the
@@ -52,15 +55,16 @@ class ASTA(Controller):
     * ``mu``: the band of ``|s|`` inside which the gains shrink [rad/s].
 
     Defaults (:meth:`default_gains`): STSMC's ``k1, k2, c`` for the arm, ``γ = k1`` per
-    second (the gain can double in a second outside the band), ``μ = c · 1 mrad`` (a steady
-    error of at most 1 mrad once the gains have grown enough). A faster adaptation drives
+    second (the gain can double in a second outside the band), ``μ = c · 1 mrad`` (the band of
+    ``|s|`` that a 1 mrad error with ``ė = 0`` would give; not a bound on the error of a run,
+    see the module docstring). A faster adaptation drives
     the gains past what the control period allows (numerical chattering, then divergence,
     at h = 0.01 s on the thesis arm with ``γ = 3 k1`` under a 3 kg payload); the paper's law
     has no upper bound and this one adds none, since a bound below that limit also stops
     the growth that removes the steady error.
     """
 
-    #: the steady position error the default band allows [rad]
+    #: the position error [rad] whose ``|s| = c |e|`` is the default band's width
     STEADY_ERROR: float = 0.001
 
     name = "asta"
