@@ -276,9 +276,9 @@ def section_accuracy() -> list[str]:
     md.append(table(["d̃ [rad/s²]", "h [s]", "explicit law", "implicit law",
                      "h · max abs(d̃)"], rows))
     md.append("\nThe implicit law's largest |s| is h · max abs(d̃) to the digits shown and "
-              "falls tenfold from h = 0.01 to 0.001 s; the explicit law's falls a hundredfold (h²). On the arm a "
-              "payload the controller's model does not carry is such a perturbation (the "
-              "payload sweep below).\n")
+              "falls tenfold from h = 0.01 to 0.001 s; the explicit law's falls a hundredfold "
+              "(h²). On the arm a payload the controller's model does not carry is such a "
+              "perturbation (the payload sweep below).\n")
     return md
 
 
