@@ -378,3 +378,21 @@ def test_switch_is_the_declared_switching_function():
     s = np.array([-2.0, -0.1, 0.0, 0.1, 2.0])
     np.testing.assert_array_equal(switch(s, "sign", 1.0), np.sign(s))
     np.testing.assert_array_equal(switch(s, "sat", 0.5), np.clip(s / 0.5, -1, 1))
+
+
+def test_gains_toml_quotes_names_toml_cannot_take_bare(tmp_path):
+    from arm3dof.controllers.gains import gains_toml, load_gains
+
+    class Quoted(Controller):
+        name = "quoted_names"
+        gain_names = ("k.1", "k 2", "ω")
+
+        @classmethod
+        def default_gains(cls, design):
+            return {g: design.inertia for g in cls.gain_names}
+
+    text = gains_toml(Quoted, {"k.1": [1.0, 2.0, 3.0], "k 2": 0.5, "ω": [4.0, 5.0, 6.0]})
+    path = tmp_path / "gains.toml"
+    path.write_text(text)
+    assert load_gains(path, Quoted) == {"k.1": [1.0, 2.0, 3.0], "k 2": [0.5],
+                                        "ω": [4.0, 5.0, 6.0]}

@@ -32,8 +32,10 @@ A gains file is TOML with one table per controller name, as :func:`gains_toml` w
 
 from __future__ import annotations
 
+import json
 import logging
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -334,6 +336,13 @@ def gains_origin(controller: str | type[Controller], robot: Robot, gains: GainsS
     return default + origin
 
 
+def _toml_key(name: str) -> str:
+    """``name`` as a TOML key: bare when it may be, else a quoted (JSON-escaped) string."""
+    if re.fullmatch(r"[A-Za-z0-9_-]+", name):
+        return name
+    return json.dumps(name)
+
+
 def gains_toml(controller: str | type[Controller], gains: Mapping[str, Any],
                comment: str = "") -> str:
     """Gains as a TOML table that ``--gains`` and :func:`load_gains` read."""
@@ -343,5 +352,6 @@ def gains_toml(controller: str | type[Controller], gains: Mapping[str, Any],
     for k, v in gains.items():
         note = f"  # {cls.gain_doc[k]}" if k in cls.gain_doc else ""
         values = np.asarray(v, dtype=float).reshape(-1)
-        lines.append(f"{k} = [{', '.join(repr(float(x)) for x in values)}]{note}")
+        lines.append(f"{_toml_key(str(k))} = [{', '.join(repr(float(x)) for x in values)}]"
+                     f"{note}")
     return "\n".join(lines) + "\n"
