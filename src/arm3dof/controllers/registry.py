@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..exceptions import ConfigError, UnknownName
+from .plugin import PluginError
 
 if TYPE_CHECKING:
     from .base import Controller
@@ -37,6 +38,7 @@ __all__ = [
     "get_controller",
     "register",
 ]
+
 
 #: name -> controller class; filled by :func:`register`.
 CONTROLLERS: dict[str, type[Controller]] = {}
@@ -63,6 +65,16 @@ def register(cls: type[Controller]) -> type[Controller]:
     gains = getattr(cls, "gain_names", None)
     if not isinstance(gains, tuple) or not all(isinstance(g, str) for g in gains):
         raise ConfigError(f"controller {name!r}: `gain_names` must be a tuple of gain names")
+    from .options import OPTIONS
+
+    bad = sorted(set(getattr(cls, "options", ())) - set(OPTIONS))
+    if bad:
+        raise ConfigError(f"controller {name!r}: unknown option(s) {bad} in `options`; "
+                          f"allowed: {', '.join(OPTIONS)}")
+    cls.theory.validate(name, gains)
+    if "law" in cls.options and cls.theory.surface is None:
+        raise ConfigError(f"controller {name!r} takes the `law` option but declares no "
+                          "sliding surface gain (Theory(surface=...))")
     held = CONTROLLERS.get(name)
     if held is not None and held is not cls and _origin(held) != _origin(cls):
         raise ConfigError(f"controller name {name!r} is taken by {_origin(held)}; give "
@@ -85,14 +97,21 @@ def _load_entry_points() -> None:
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             cls = ep.load()
-        except Exception as exc:  # noqa: BLE001 - a broken plug-in must not break the rest
-            raise ConfigError(f"the controller plug-in {ep.name!r} ({ep.value}) failed to "
-                              f"load: {exc}") from None
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - must not break the rest
+            raise PluginError(f"the controller plug-in {ep.name!r} ({ep.value}) failed to "
+                              f"load: {_what(exc)}") from exc
         if getattr(cls, "name", None) != ep.name:
             raise ConfigError(f"the controller plug-in {ep.name!r} ({ep.value}) has name "
                               f"{getattr(cls, 'name', None)!r}; it must match the entry point")
         register(cls)
         cls.source = ep.value
+
+
+def _what(exc: BaseException) -> str:
+    """An exception as ``Type: message`` (``sys.exit(code)`` said as such)."""
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r}) at import"
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _from_file(path_text: str, class_name: str, spec: str) -> type[Controller]:
@@ -110,10 +129,10 @@ def _from_file(path_text: str, class_name: str, spec: str) -> type[Controller]:
         sys.modules[module_name] = module
         try:
             loader_spec.loader.exec_module(module)
-        except Exception as exc:  # noqa: BLE001 - the user's code: report it on one line
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: one line
             del sys.modules[module_name]
-            raise ConfigError(f"controller {spec!r}: importing {real} failed: "
-                              f"{type(exc).__name__}: {exc}") from None
+            raise PluginError(f"controller {spec!r}: importing {real} failed: "
+                              f"{_what(exc)}") from exc
     return _class_of(module, class_name, spec, f"{real}:{class_name}")
 
 
@@ -122,6 +141,9 @@ def _from_module(module_name: str, class_name: str, spec: str) -> type[Controlle
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise ConfigError(f"controller {spec!r}: cannot import {module_name} ({exc})") from None
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: one line
+        raise PluginError(f"controller {spec!r}: importing {module_name} failed: "
+                          f"{_what(exc)}") from exc
     return _class_of(module, class_name, spec, spec)
 
 
@@ -175,3 +197,4 @@ def available_controllers() -> list[str]:
     installed plug-ins, then files loaded so far)."""
     _load_entry_points()
     return list(CONTROLLERS)
+

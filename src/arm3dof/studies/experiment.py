@@ -24,6 +24,7 @@ import numpy as np
 from ..controllers import Controller, OpenLoop, get_controller
 from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
+from ..controllers.plugin import plugin_probe
 from ..describing import LimitCycle, predict
 from ..exceptions import ConfigError
 from ..metrics import RunMetrics, run_metrics
@@ -146,14 +147,12 @@ def run_experiment(
     cycles: dict[str, list[LimitCycle | None]] = {}
     for cls in classes:
         name = cls.name
-        if cls is OpenLoop:
-            ctrl: Controller = OpenLoop(dyn)
-            table: dict[str, list[float]] = {}
-            opts[name] = {}
-        else:
-            table = resolve_gains(cls, robot, setup.q0, gains, h=sc.h)
-            opts[name] = options_for(cls, robot, given)
-            ctrl = cls(dyn, table, **opts[name])
+        # a law without gains (open loop) takes none from any gain source
+        table = resolve_gains(cls, robot, setup.q0, gains if cls.gain_names else None,
+                              h=sc.h)
+        opts[name] = options_for(cls, robot, given)
+        ctrl = cls(dyn, table, **opts[name])
+        plugin_probe(ctrl, setup.q0, setup.v0, sc.h)  # a user's law: one clear line
         res = simulate(
             plant_dyn, ctrl, sc.reference, setup.q0, setup.v0,
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=setup.friction,
