@@ -242,7 +242,7 @@ def test_plugin_exiting_through_the_real_entry_point(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 3
     assert len(proc.stderr.strip().splitlines()) == 1
-    assert "exiting_plugin.py:Exits" in proc.stderr and "SystemExit" in proc.stderr
+    assert "exiting_plugin.py:Exits" in proc.stderr and "sys.exit(0)" in proc.stderr
 
 
 # -- one message format ----------------------------------------------------------------------
