@@ -10,6 +10,7 @@ from arm3dof.controllers import get_controller
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.controllers.options import options_for
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.perturbations import Friction
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate
 
@@ -17,15 +18,18 @@ GIVEN = {"law": "thesis", "switching": "tanh", "eps": None, "torque_limit": None
          "anti_windup": True}
 
 
-def setup(robot_name: str, scenario: str = "step", friction: bool = True,
+def setup(robot_name: str, scenario: str = "step", friction: bool | Friction = True,
           plant: dict[str, Any] | None = None, **changes: Any):
-    """``(robot, resolved scenario, plant Dynamics, controller factory)``."""
+    """``(robot, resolved scenario, plant Dynamics, controller factory)``; ``friction``
+    True (the scenario's), False (none) or a :class:`Friction` replacing it."""
     robot = load_robot(robot_name)
     sc = load_scenario(scenario)
     if changes:
         sc = replace(sc, **changes)
     res = resolve_scenario(robot, sc, plant)
-    if not friction:
+    if isinstance(friction, Friction):
+        res = replace(res, friction=friction)
+    elif not friction:
         res = replace(res, friction=None)
     dyn = Dynamics(robot)
     plant_dyn = dyn if res.plant_model is None else Dynamics(res.plant_model)
@@ -48,7 +52,7 @@ def run_kwargs(robot, res) -> dict[str, Any]:
             "sensor": sc.sensor}
 
 
-def both(robot_name: str, law: str, friction: bool = True, backend: str = "numpy",
+def both(robot_name: str, law: str, friction: bool | Friction = True, backend: str = "numpy",
          options: Any = None, **changes: Any):
     """The Pinocchio plant's and the MuJoCo plant's results of one run."""
     from arm3dof.engines.mujoco import simulate_mujoco

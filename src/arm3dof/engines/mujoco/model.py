@@ -155,6 +155,7 @@ def build_model(models: Sequence[pin.Model], *, timestep: float,
     spec.compiler.boundinertia = BOUND_INERTIA
     spec.compiler.boundmass = BOUND_INERTIA
     spec.compiler.autolimits = False
+    spec.compiler.degree = False  # joint ranges in radians, as Pinocchio
     first = models[0]
     spec.option.gravity = np.asarray(first.gravity.linear, dtype=float)
     spec.option.timestep = float(timestep)
