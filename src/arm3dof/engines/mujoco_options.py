@@ -67,7 +67,7 @@ class MujocoOptions:
         limits: the model's joint position limits as MuJoCo limit constraints (joints whose
             limits are infinite stay free).
         motor_lag: a first-order motor lag ``τa dτ/dt = u − τ`` [s], >= 0 (0: none),
-            through MuJoCo's actuator dynamics (``dyntype = filterexact``), the torque
+            through MuJoCo's actuator dynamics (``dyntype = filter``, integrated by RK4 with the state), the torque
             starting at the first command.
 
     Raises:

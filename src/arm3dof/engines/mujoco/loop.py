@@ -22,8 +22,10 @@ When each force is evaluated:
   That is the only difference from the Pinocchio plant; it is of the order of
   ``Fs · dt`` while the joints move and larger near rest, where ``sgn`` switches.
 * ``frictionloss``, joint limits: MuJoCo's soft constraints, solved at every stage.
-* the motor lag: MuJoCo's actuator activation (``filterexact``), integrated with the
-  state; the recorded ``tau`` is the activation at the control instants.
+* the motor lag: MuJoCo's actuator activation (``dyntype = filter``), integrated by RK4 with the
+  state (``filterexact`` is exact for the Euler integrator only; under RK4 it was further
+  from the closed-form lag); it tends to the Pinocchio plant's closed-form lag as the step
+  shrinks against ``τa``. The recorded ``tau`` is the activation at the control instants.
 
 Threads: MuJoCo releases the GIL inside ``mj_step``, so a batch split into ``threads``
 chunks (each its own ``MjModel``/``MjData`` of stacked arms) steps them in a thread pool

@@ -122,7 +122,7 @@ def _add_arm(spec, model: pin.Model, prefix: str, options: MujocoOptions,
             act.name = f"{prefix}{model.names[j]}"
             act.trntype = mujoco.mjtTrn.mjTRN_JOINT
             act.target = joint.name
-            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            act.dyntype = mujoco.mjtDyn.mjDYN_FILTER
             act.dynprm = [options.motor_lag] + [0.0] * 9
             act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
             act.gainprm = [1.0] + [0.0] * 9
