@@ -21,7 +21,6 @@ from arm3dof.simulate import simulate
 pytest.importorskip("mujoco")
 
 from _mujoco_cases import both, run_kwargs, setup  # noqa: E402
-
 from arm3dof.engines.mujoco import MujocoOptions, simulate_mujoco  # noqa: E402
 
 #: the issue's agreement target [rad] over the 10 s step, without friction

@@ -67,8 +67,8 @@ class MujocoOptions:
         limits: the model's joint position limits as MuJoCo limit constraints (joints whose
             limits are infinite stay free).
         motor_lag: a first-order motor lag ``τa dτ/dt = u − τ`` [s], >= 0 (0: none),
-            through MuJoCo's actuator dynamics (``dyntype = filter``, integrated by RK4 with the state), the torque
-            starting at the first command.
+            through MuJoCo's actuator dynamics (``dyntype = filter``, integrated by RK4
+            with the state), the torque starting at the first command.
 
     Raises:
         ConfigError: a value outside the ranges above.

@@ -8,10 +8,10 @@ Importing this package needs the optional ``mujoco`` extra (``pip install
 friction, joint limits, motor lag).
 """
 
+from ..mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 from ._require import mujoco  # noqa: F401  (raises the one-line error without MuJoCo)
 from .loop import simulate_mujoco
 from .model import build_model
-from ..mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 
 __all__ = ["MUJOCO_KEYS", "MujocoOptions", "build_model", "parse_mujoco_keys",
            "simulate_mujoco"]

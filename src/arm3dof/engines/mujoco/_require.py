@@ -9,9 +9,9 @@ from ...exceptions import ConfigError
 
 __all__ = ["MIN_VERSION", "mujoco"]
 
-#: The oldest MuJoCo whose Python API has everything used here (``MjSpec`` and the
-#: ``mjDSBL_AUTORESET`` flag).
-MIN_VERSION = (3, 2)
+#: The oldest MuJoCo tested with everything used here (``MjSpec.compiler``, which 3.2.0 does
+#: not have, and the ``mjDSBL_AUTORESET`` flag); 3.2.7, 3.3.0 and 4.2.0 pass the tests.
+MIN_VERSION = (3, 2, 7)
 
 try:
     import mujoco as _mujoco
@@ -22,7 +22,7 @@ except ImportError:
 
 def _version(text: str) -> tuple[int, ...]:
     parts = []
-    for p in text.split(".")[:2]:
+    for p in text.split(".")[:3]:
         digits = "".join(c for c in p if c.isdigit())
         parts.append(int(digits or 0))
     return tuple(parts)

@@ -27,13 +27,14 @@ control", IEEE/RSJ IROS 2012.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from ...exceptions import UnsupportedModel
-from ._require import mujoco
 from ..mujoco_options import MujocoOptions
+from ._require import mujoco
 
 __all__ = ["BOUND_INERTIA", "actuator_addresses", "build_model", "joint_addresses"]
 
@@ -43,17 +44,17 @@ BOUND_INERTIA = 1e-12
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-def _joint_kind(jm: pin.JointModel) -> tuple[int, np.ndarray]:
+def _joint_kind(jm: pin.JointModel) -> tuple[Any, np.ndarray]:
     """MuJoCo's joint type and the axis (in the joint's frame) of a 1-dof Pinocchio joint."""
     name = jm.shortname()
     if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-        return int(mujoco.mjtJoint.mjJNT_HINGE), np.array(_AXES[name[-1]])
+        return mujoco.mjtJoint.mjJNT_HINGE, np.array(_AXES[name[-1]])
     if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-        return int(mujoco.mjtJoint.mjJNT_SLIDE), np.array(_AXES[name[-1]])
+        return mujoco.mjtJoint.mjJNT_SLIDE, np.array(_AXES[name[-1]])
     if name == "JointModelRevoluteUnaligned":
-        return int(mujoco.mjtJoint.mjJNT_HINGE), np.array(jm.extract().axis, dtype=float)
+        return mujoco.mjtJoint.mjJNT_HINGE, np.array(jm.extract().axis, dtype=float)
     if name == "JointModelPrismaticUnaligned":
-        return int(mujoco.mjtJoint.mjJNT_SLIDE), np.array(jm.extract().axis, dtype=float)
+        return mujoco.mjtJoint.mjJNT_SLIDE, np.array(jm.extract().axis, dtype=float)
     raise UnsupportedModel(f"the MuJoCo plant takes revolute and prismatic joints, not "
                            f"{name}")
 
@@ -113,8 +114,8 @@ def _add_arm(spec, model: pin.Model, prefix: str, options: MujocoOptions,
         lo = float(model.lowerPositionLimit[jm.idx_q])
         hi = float(model.upperPositionLimit[jm.idx_q])
         bounded = options.limits and np.isfinite(lo) and np.isfinite(hi) and lo < hi
-        joint.limited = (int(mujoco.mjtLimited.mjLIMITED_TRUE) if bounded
-                         else int(mujoco.mjtLimited.mjLIMITED_FALSE))
+        joint.limited = (mujoco.mjtLimited.mjLIMITED_TRUE if bounded
+                         else mujoco.mjtLimited.mjLIMITED_FALSE)
         if bounded:
             joint.range = [lo, hi]
         if options.motor_lag > 0:
@@ -127,9 +128,9 @@ def _add_arm(spec, model: pin.Model, prefix: str, options: MujocoOptions,
             act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
             act.gainprm = [1.0] + [0.0] * 9
             act.biastype = mujoco.mjtBias.mjBIAS_NONE
-            act.ctrllimited = int(mujoco.mjtLimited.mjLIMITED_FALSE)
-            act.actlimited = int(mujoco.mjtLimited.mjLIMITED_FALSE)
-            act.forcelimited = int(mujoco.mjtLimited.mjLIMITED_FALSE)
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
         bodies[j] = body
 
 

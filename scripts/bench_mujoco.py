@@ -1,0 +1,98 @@
+"""Benchmark: the MuJoCo plant against the Pinocchio plant (native loop and NumPy path).
+
+For the ``step`` scenario on each robot (10 s at h = 0.01 s, RK4, the scenario's friction)
+and a batch of 1 and of ``--batch`` runs (gains scaled by factors in [0.7, 1.3], as a sweep),
+prints the median wall time of ``--repeat`` calls of ``simulate(backend="native")``,
+``simulate(backend="numpy")`` and ``simulate_mujoco`` with 1 and 2 threads (after one
+untimed call each, which builds the native loop if needed), and the ratios to the native loop.
+
+    python scripts/bench_mujoco.py                       # arm3dof with STSMC, UR5 with PID
+    python scripts/bench_mujoco.py --robot ur5:pid --batch 100 --repeat 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from arm3dof import load_robot, load_scenario
+from arm3dof.controllers import get_controller
+from arm3dof.controllers.gains import resolve_gains
+from arm3dof.controllers.options import options_for
+from arm3dof.engines.mujoco import simulate_mujoco
+from arm3dof.model.dynamics import Dynamics
+from arm3dof.scenarios import resolve_scenario
+from arm3dof.simulate import simulate
+
+GIVEN = {"law": "thesis", "switching": "tanh", "eps": None, "torque_limit": None,
+         "anti_windup": True}
+
+
+def median_time(fn: Callable[[], object], repeat: int) -> float:
+    fn()  # untimed: builds the native loop, warms the caches
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def bench(robot_name: str, law: str, batch: int, repeat: int) -> None:
+    robot = load_robot(robot_name)
+    res = resolve_scenario(robot, load_scenario("step"))
+    sc = res.scenario
+    dyn = Dynamics(robot)
+    cls = get_controller(law)
+    table = resolve_gains(cls, robot, res.q0, None, h=sc.h)
+    scale = np.random.default_rng(0).uniform(0.7, 1.3, (batch, 1))
+
+    def controller():
+        gains = {g: np.asarray(a, dtype=float) * (scale if batch > 1 else 1.0)
+                 for g, a in table.items()}
+        return cls(dyn, gains, **options_for(cls, robot, GIVEN))
+
+    kw = {"duration": sc.duration, "h": sc.h, "substeps": sc.substeps,
+          "friction": res.friction, "disturbance": sc.disturbance,
+          "wrap": robot.wrap_mask(), "on_divergence": "mark"}
+    runs = {
+        "native": lambda: simulate(dyn, controller(), sc.reference, res.q0, backend="native",
+                                   threads=1, **kw),
+        "numpy": lambda: simulate(dyn, controller(), sc.reference, res.q0, backend="numpy",
+                                  **kw),
+        "mujoco 1 thread": lambda: simulate_mujoco(dyn, controller(), sc.reference, res.q0,
+                                                   threads=1, **kw),
+        "mujoco 2 threads": lambda: simulate_mujoco(dyn, controller(), sc.reference, res.q0,
+                                                    threads=2, **kw),
+    }
+    if batch == 1:
+        runs.pop("mujoco 2 threads")
+    times = {name: median_time(fn, repeat) for name, fn in runs.items()}
+    steps = round(sc.duration / sc.h)
+    print(f"{robot_name} ({robot.nv} joints), {law}, batch {batch}, {steps} control steps "
+          f"x RK4 {sc.substeps}:")
+    for name, t in times.items():
+        per_step = t / steps / batch * 1e6
+        print(f"  {name:18s} {t * 1e3:9.1f} ms   {per_step:7.2f} µs per run-step   "
+              f"{t / times['native']:7.1f} x native")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robot", action="append", default=None,
+                    help="ROBOT:LAW, repeatable (default: arm3dof:stsmc and ur5:pid)")
+    ap.add_argument("--batch", type=int, default=100)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    for spec in args.robot or ["arm3dof:stsmc", "ur5:pid"]:
+        robot, _, law = spec.partition(":")
+        for batch in (1, args.batch):
+            bench(robot, law or "pid", batch, args.repeat)
+
+
+if __name__ == "__main__":
+    main()
