@@ -16,6 +16,7 @@ from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_model
 from arm3dof.perturbations import Friction
 from arm3dof.robots import available_robots
+from arm3dof.sensor import Sensor
 from arm3dof.simulate import simulate
 
 pytest.importorskip("mujoco")
@@ -172,3 +173,33 @@ def test_refuses_what_it_cannot_take():
                         **{**kw, "actuator": Actuator(tau=0.02)})
     with pytest.raises(ConfigError, match="threads"):
         simulate_mujoco(plant, controller("pid"), sc.reference, res.q0, threads=0, **kw)
+
+
+def test_coulomb_at_every_stage_closes_the_gap():
+    """The thesis's friction's whole gap is when Coulomb friction is evaluated."""
+    robot, res, plant, controller = setup("arm3dof")
+    sc = res.scenario
+    kw = run_kwargs(robot, res)
+    ref = simulate(plant, controller("stsmc"), sc.reference, res.q0, backend="numpy", **kw)
+    got = simulate_mujoco(plant, controller("stsmc"), sc.reference, res.q0, coulomb="stage",
+                          **kw)
+    assert np.abs(got.q - ref.q).max() < AGREE
+    c = controller("stsmc")
+    pair = type(c)(plant, {g: np.broadcast_to(a, (2, 3)).copy() for g, a in c.gains.items()},
+                   switching="tanh")
+    two = simulate_mujoco(plant, pair, sc.reference, res.q0, coulomb="stage", threads=2,
+                          **kw)  # one chunk per thread, the callback in each
+    np.testing.assert_allclose(two.q, np.concatenate([got.q, got.q]), rtol=0, atol=1e-12)
+    import mujoco
+
+    assert mujoco.get_mjcb_passive() is None  # removed after the run
+    with pytest.raises(ConfigError, match="coulomb"):
+        simulate_mujoco(plant, controller("stsmc"), sc.reference, res.q0, coulomb="rk4", **kw)
+
+
+def test_a_sensor_measures_the_mujoco_state():
+    sensor = Sensor(velocity="difference")
+    ref, res = both("arm3dof", "pid", friction=False, sensor=sensor)
+    clean = both("arm3dof", "pid", friction=False)[1]
+    assert np.abs(res.q - ref.q).max() < AGREE
+    assert np.abs(res.q - clean.q).max() > 1e-4  # the estimate changes the run

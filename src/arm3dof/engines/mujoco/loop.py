@@ -16,11 +16,15 @@ When each force is evaluated:
   substeps and RK4 stages (as the Pinocchio plant), through ``qfrc_applied``.
 * viscous friction ``Fv θ̇`` (and the ``damping`` option): MuJoCo's ``dof_damping``,
   evaluated at every RK4 stage at that stage's velocity (as the Pinocchio plant).
-* Coulomb friction ``Fs sgn(θ̇)`` (or ``tanh(θ̇/ε)``): at the start of every substep, from
+* Coulomb friction ``Fs sgn(θ̇)`` (or ``tanh(θ̇/ε)``), by default (``coulomb="substep"``):
+  at the start of every substep, from
   the velocity there, and held over that substep's four RK4 stages (``qfrc_applied`` is
   constant within one ``mj_step``), where the Pinocchio plant evaluates it at every stage.
   That is the only difference from the Pinocchio plant; it is of the order of
-  ``Fs · dt`` while the joints move and larger near rest, where ``sgn`` switches.
+  ``Fs · dt`` while the joints move and larger near rest, where ``sgn`` switches (5e-4 rad
+  over the thesis's step with STSMC). ``coulomb="stage"`` evaluates it at every RK4 stage
+  instead, through MuJoCo's passive-force callback (:mod:`arm3dof.engines.mujoco.stages`),
+  and the gap closes to rounding (1e-10 rad).
 * ``frictionloss``, joint limits: MuJoCo's soft constraints, solved at every stage.
 * the motor lag: MuJoCo's actuator activation (``dyntype = filter``), integrated by RK4 with the
   state (``filterexact`` is exact for the Euler integrator only; under RK4 it was further
@@ -38,6 +42,7 @@ import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -57,6 +62,7 @@ from ...simulate import check_batch, check_substeps, control_steps
 from ..mujoco_options import MujocoOptions
 from ._require import mujoco
 from .model import actuator_addresses, build_model, joint_addresses
+from .stages import coulomb_at_every_stage
 
 __all__ = ["plant_models", "simulate_mujoco"]
 
@@ -157,6 +163,7 @@ def simulate_mujoco(
     sensor: Sensor | None = None,
     threads: int | None = None,
     options: MujocoOptions | None = None,
+    coulomb: Literal["substep", "stage"] = "substep",
 ) -> SimResult:
     """:func:`arm3dof.simulate.simulate` with the plant integrated by MuJoCo's RK4.
 
@@ -168,7 +175,10 @@ def simulate_mujoco(
     actuator dynamics; the same as ``options.motor_lag``). ``threads``: MuJoCo models
     stepped in parallel (None: the cores this process may use, at most one per
     :data:`RUNS_PER_THREAD` runs). See the module docstring for when each force is
-    evaluated.
+    evaluated. ``coulomb``: when Coulomb friction is evaluated, ``"substep"`` (at each
+    substep's start, through ``qfrc_applied``) or ``"stage"`` (at every RK4 stage, through
+    MuJoCo's passive-force callback, as the Pinocchio plant: :mod:`.stages`; such runs are
+    serialised in the process).
 
     Returns:
         the :class:`~arm3dof.result.SimResult` ``simulate`` returns (``tau`` the motor's
@@ -197,6 +207,8 @@ def simulate_mujoco(
     check_substeps(substeps, steps)
     check_batch(batch, steps, n)
     lag = _lag(actuator, options)
+    if coulomb not in ("substep", "stage"):
+        raise ConfigError(f"coulomb must be 'substep' or 'stage', got {coulomb!r}")
     t = np.arange(steps + 1) * h
     mode = ("raise" if batch == 1 else "mark") if on_divergence == "auto" else on_divergence
     q = _initial(q0, "q0", batch, n)
@@ -222,7 +234,8 @@ def simulate_mujoco(
         smooth, eps = friction.law == "smooth", float(friction.eps)
     elif fv_b is not None and fs_b is not None:
         fv[:], fs[:], smooth, eps = fv_b, fs_b, smooth_b, eps_b
-    coulomb = bool(np.any(fs))
+    at_stages = coulomb == "stage" and bool(np.any(fs))
+    at_substeps = coulomb == "substep" and bool(np.any(fs))
     opts = MujocoOptions(options.armature, options.damping, options.frictionloss,
                          options.limits, lag)
 
@@ -263,7 +276,7 @@ def simulate_mujoco(
         m, d, rows = c.model, c.data, c.rows
         if c.ctrl is not None:
             d.ctrl[c.ctrl] = u_cmd[rows]
-        if not coulomb:
+        if not at_substeps:
             d.qfrc_applied[c.dadr] = held[rows]
             mujoco.mj_step(m, d, substeps)
             return
@@ -274,6 +287,9 @@ def simulate_mujoco(
             d.qfrc_applied[c.dadr] = held[rows] - fs_c * sgn
             mujoco.mj_step(m, d)
 
+    stage_ctx = (coulomb_at_every_stage([(c.data, c.dadr, fs[c.rows], smooth, eps)
+                                         for c in chunks]) if at_stages else nullcontext())
+    stage_ctx.__enter__()  # raises before anything runs if the callback is taken
     pool = ThreadPoolExecutor(len(chunks)) if len(chunks) > 1 else None
     try:
         for i in range(t.size):
@@ -334,6 +350,7 @@ def simulate_mujoco(
                     d.act[c.act[diverged[c.rows]]] = 0.0
                 d.qacc_warmstart[:] = 0.0
     finally:
+        stage_ctx.__exit__(None, None, None)
         if pool is not None:
             pool.shutdown()
 

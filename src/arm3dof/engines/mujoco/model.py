@@ -35,6 +35,7 @@ import pinocchio as pin
 from ...exceptions import UnsupportedModel
 from ..mujoco_options import MujocoOptions
 from ._require import mujoco
+from .stages import ENGINE_LOCK
 
 __all__ = ["BOUND_INERTIA", "actuator_addresses", "build_model", "joint_addresses"]
 
@@ -170,7 +171,8 @@ def build_model(models: Sequence[pin.Model], *, timestep: float,
         visc = np.zeros(n) if viscous is None else np.broadcast_to(
             np.asarray(viscous[k], dtype=float), (n,))
         _add_arm(spec, model, f"{k}/", options, visc)
-    return spec.compile()
+    with ENGINE_LOCK:  # no compile while a Python passive callback is installed
+        return spec.compile()
 
 
 def joint_addresses(mj_model, batch: int, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
