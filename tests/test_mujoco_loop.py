@@ -33,6 +33,7 @@ AGREE = 1e-6
 def test_same_trajectory_as_pinocchio_without_friction(robot, law):
     ref, res = both(robot, law, friction=False)
     assert res.t.size == 1001 and not res.diverged.any()
+    assert np.ptp(res.q[0], axis=0).max() > 0.25  # the arm moves: not a trivial agreement
     assert np.abs(res.q - ref.q).max() < AGREE
     np.testing.assert_allclose(res.u, ref.u, rtol=0, atol=1e-4)
     assert res.controller == ref.controller and res.joint_names == ref.joint_names
@@ -42,6 +43,7 @@ def test_same_trajectory_as_pinocchio_without_friction(robot, law):
 @pytest.mark.parametrize("robot", [r for r in available_robots() if r not in ("ur5",)])
 def test_every_listed_arm_agrees_with_pid(robot):
     ref, res = both(robot, "pid", friction=False)
+    assert np.ptp(res.q[0], axis=0).max() > 0.25
     assert np.abs(res.q - ref.q).max() < AGREE
 
 
