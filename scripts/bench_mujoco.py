@@ -3,9 +3,10 @@
 For the ``step`` scenario on each robot (10 s at h = 0.01 s, RK4, the scenario's friction)
 and a batch of 1 and of ``--batch`` runs (gains scaled by factors in [0.7, 1.3], as a sweep),
 prints the median wall time of ``--repeat`` calls of ``simulate(backend="native")``,
-``simulate(backend="numpy")`` and ``simulate_mujoco`` with 1 and 2 threads and with Coulomb friction at every RK4 stage
-(``coulomb="stage"``, 1 thread; the same as 1 thread without friction) (after one
-untimed call each, which builds the native loop if needed), and the ratios to the native loop.
+``simulate(backend="numpy")`` and ``simulate_mujoco`` with 1 and 2 threads and with
+Coulomb friction at every RK4 stage (``coulomb="stage"``, 1 thread; the same as 1 thread
+on an arm without friction), after one untimed call each (which builds the native loop if
+needed), and the ratios to the native loop.
 
     python scripts/bench_mujoco.py                       # arm3dof with STSMC, UR5 with PID
     python scripts/bench_mujoco.py --robot ur5:pid --batch 100 --repeat 5

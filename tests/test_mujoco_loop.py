@@ -4,6 +4,8 @@ threads, divergence, and what armature, damping, dry friction, limits and a lag 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,8 +15,8 @@ from arm3dof.controllers import OpenLoop
 from arm3dof.exceptions import ConfigError, Diverged
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.model.mismatch import PlantChange, plant_model
-from arm3dof.perturbations import Friction
+from arm3dof.model.mismatch import PlantChange, plant_friction, plant_model
+from arm3dof.perturbations import BatchDisturbance, Friction
 from arm3dof.robots import available_robots
 from arm3dof.sensor import Sensor
 from arm3dof.simulate import simulate
@@ -183,8 +185,8 @@ def test_coulomb_at_every_stage_closes_the_gap():
     sc = res.scenario
     kw = run_kwargs(robot, res)
     ref = simulate(plant, controller("stsmc"), sc.reference, res.q0, backend="numpy", **kw)
-    got = simulate_mujoco(plant, controller("stsmc"), sc.reference, res.q0, coulomb="stage",
-                          **kw)
+    got = simulate_mujoco(plant, controller("stsmc"), sc.reference, res.q0,
+                          options=MujocoOptions(coulomb="stage"), **kw)
     assert np.abs(got.q - ref.q).max() < AGREE
     c = controller("stsmc")
     pair = type(c)(plant, {g: np.broadcast_to(a, (2, 3)).copy() for g, a in c.gains.items()},
@@ -205,3 +207,31 @@ def test_a_sensor_measures_the_mujoco_state():
     clean = both("arm3dof", "pid", friction=False)[1]
     assert np.abs(res.q - ref.q).max() < AGREE
     assert np.abs(res.q - clean.q).max() > 1e-4  # the estimate changes the run
+
+
+def test_a_sweeps_chunk_per_run_plants_friction_and_noise():
+    """What a Monte-Carlo sweep's chunk passes (studies/sweep/chunk.py): one plant and one
+    friction per run in a PlantBatch, noise seeded per run, friction=None."""
+    robot, res, _, controller = setup("arm3dof", scenario="disturbance")
+    sc = res.scenario
+    changes = [PlantChange(payload=p, mass_scale=m, friction_scale=f)
+               for p, m, f in ((0.0, 1.0, 1.0), (1.5, 0.9, 2.0), (3.0, 1.2, 0.5))]
+    batch = PlantBatch([plant_model(robot, c) for c in changes],
+                       [plant_friction(res.friction, c) for c in changes])
+    base = sc.disturbance
+    assert base is not None and base.noise is not None
+    noise = BatchDisturbance([replace(base, noise=replace(base.noise, seed=s))
+                              for s in (1, 2, 3)])
+    kw = {**run_kwargs(robot, res), "friction": None, "disturbance": noise, "duration": 3.0,
+          "on_divergence": "mark"}
+
+    def ctrl3():
+        c = controller("stsmc")
+        return type(c)(Dynamics(robot), {g: np.broadcast_to(a, (3, 3)).copy()
+                                         for g, a in c.gains.items()}, switching="tanh")
+
+    ref = simulate(batch, ctrl3(), sc.reference, res.q0, backend="numpy", **kw)
+    got = simulate_mujoco(batch, ctrl3(), sc.reference, res.q0, coulomb="stage", **kw)
+    assert np.abs(got.q - ref.q).max() < AGREE
+    held = simulate_mujoco(batch, ctrl3(), sc.reference, res.q0, **kw)
+    assert 1e-6 < np.abs(held.q - ref.q).max() < 3e-3

@@ -108,7 +108,7 @@ def test_options_reach_the_model():
 
 @pytest.mark.parametrize("bad", [{"damping": -1}, {"armature": "x"}, {"limits": 1},
                                  {"motor_lag": -0.1}, {"frictionloss": [0.1, float("nan")]},
-                                 {"motor_lag": True}])
+                                 {"motor_lag": True}, {"coulomb": "rk4"}])
 def test_options_refuse_bad_values(bad):
     with pytest.raises(ConfigError, match=next(iter(bad))):
         MujocoOptions(**bad)
@@ -124,6 +124,9 @@ def test_mujoco_keys_refused_with_another_engine():
     with pytest.raises(ConfigError, match=r"armature, limits: only the MuJoCo plant"):
         parse_mujoco_keys({"armature": 0.1, "limits": True}, engine="pinocchio")
     assert parse_mujoco_keys({"payload": 1.0}, engine="pinocchio").is_ideal
+    opts = parse_mujoco_keys({"coulomb": "stage", "damping": [0.1, 0.2, 0.3]})
+    assert opts.coulomb == "stage" and opts.damping == (0.1, 0.2, 0.3)
+    assert MujocoOptions(**opts.as_dict()) == opts
 
 
 def test_without_mujoco_the_import_says_which_extra_to_install():

@@ -9,6 +9,7 @@ These are the ``[plant]`` keys that only the MuJoCo engine takes (:data:`MUJOCO_
     frictionloss = 0.2       # MuJoCo's dry friction [N·m] (a constraint, not sgn(θ̇))
     limits = true            # the URDF's joint limits as constraints
     motor_lag = 0.005        # first-order motor lag [s]: τa dτ/dt = u − τ
+    coulomb = "stage"        # the scenario's Coulomb friction at every RK4 stage
 
 Each of the first three is a number (every joint) or one number per joint, >= 0. This
 module does not import MuJoCo: a scenario can be validated without it.
@@ -19,16 +20,18 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from ..exceptions import ConfigError
 
-__all__ = ["MUJOCO_KEYS", "MujocoOptions", "parse_mujoco_keys"]
+__all__ = ["COULOMB", "MUJOCO_KEYS", "MujocoOptions", "parse_mujoco_keys"]
 
 #: The ``[plant]`` keys only the MuJoCo engine takes.
-MUJOCO_KEYS = ("armature", "damping", "frictionloss", "limits", "motor_lag")
+MUJOCO_KEYS = ("armature", "damping", "frictionloss", "limits", "motor_lag", "coulomb")
+#: When the package's Coulomb friction is evaluated on the MuJoCo plant.
+COULOMB = ("substep", "stage")
 
 _UNITS = {"armature": "kg·m²", "damping": "N·m·s/rad", "frictionloss": "N·m"}
 
@@ -69,6 +72,10 @@ class MujocoOptions:
         motor_lag: a first-order motor lag ``τa dτ/dt = u − τ`` [s], >= 0 (0: none),
             through MuJoCo's actuator dynamics (``dyntype = filter``, integrated by RK4
             with the state), the torque starting at the first command.
+        coulomb: when the scenario's Coulomb friction ``Fs sgn(θ̇)`` is evaluated:
+            ``"substep"`` (at each substep's start, held over its RK4 stages, through
+            ``qfrc_applied``) or ``"stage"`` (at every RK4 stage, as the Pinocchio plant,
+            through MuJoCo's passive-force callback; such runs are serialised in a process).
 
     Raises:
         ConfigError: a value outside the ranges above.
@@ -79,6 +86,7 @@ class MujocoOptions:
     frictionloss: float | tuple[float, ...] = 0.0
     limits: bool = False
     motor_lag: float = 0.0
+    coulomb: Literal["substep", "stage"] = "substep"
 
     def __post_init__(self) -> None:
         for name in ("armature", "damping", "frictionloss"):
@@ -91,6 +99,9 @@ class MujocoOptions:
                 or not math.isfinite(float(lag)) or float(lag) < 0):
             raise ConfigError(f"motor_lag must be a finite number >= 0 s, got {lag!r}")
         object.__setattr__(self, "motor_lag", float(lag))
+        if self.coulomb not in COULOMB:
+            raise ConfigError(f"coulomb must be one of {', '.join(COULOMB)}, got "
+                              f"{self.coulomb!r}")
 
     def vector(self, name: str, n: int) -> np.ndarray:
         """``armature``, ``damping`` or ``frictionloss`` as (n,) per-joint values.
@@ -119,6 +130,7 @@ class MujocoOptions:
             out[k] = list(v) if isinstance(v, tuple) else v
         out["limits"] = self.limits
         out["motor_lag"] = self.motor_lag
+        out["coulomb"] = self.coulomb
         return out
 
 

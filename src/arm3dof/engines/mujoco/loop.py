@@ -43,7 +43,7 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -163,7 +163,7 @@ def simulate_mujoco(
     sensor: Sensor | None = None,
     threads: int | None = None,
     options: MujocoOptions | None = None,
-    coulomb: Literal["substep", "stage"] = "substep",
+    coulomb: Literal["substep", "stage"] | None = None,
 ) -> SimResult:
     """:func:`arm3dof.simulate.simulate` with the plant integrated by MuJoCo's RK4.
 
@@ -175,7 +175,8 @@ def simulate_mujoco(
     actuator dynamics; the same as ``options.motor_lag``). ``threads``: MuJoCo models
     stepped in parallel (None: the cores this process may use, at most one per
     :data:`RUNS_PER_THREAD` runs). See the module docstring for when each force is
-    evaluated. ``coulomb``: when Coulomb friction is evaluated, ``"substep"`` (at each
+    evaluated. ``coulomb`` (None: ``options.coulomb``): when Coulomb friction is
+    evaluated, ``"substep"`` (at each
     substep's start, through ``qfrc_applied``) or ``"stage"`` (at every RK4 stage, through
     MuJoCo's passive-force callback, as the Pinocchio plant: :mod:`.stages`; such runs are
     serialised in the process).
@@ -207,6 +208,7 @@ def simulate_mujoco(
     check_substeps(substeps, steps)
     check_batch(batch, steps, n)
     lag = _lag(actuator, options)
+    coulomb = options.coulomb if coulomb is None else coulomb  # type: ignore[assignment]
     if coulomb not in ("substep", "stage"):
         raise ConfigError(f"coulomb must be 'substep' or 'stage', got {coulomb!r}")
     t = np.arange(steps + 1) * h
@@ -236,8 +238,7 @@ def simulate_mujoco(
         fv[:], fs[:], smooth, eps = fv_b, fs_b, smooth_b, eps_b
     at_stages = coulomb == "stage" and bool(np.any(fs))
     at_substeps = coulomb == "substep" and bool(np.any(fs))
-    opts = MujocoOptions(options.armature, options.damping, options.frictionloss,
-                         options.limits, lag)
+    opts = replace(options, motor_lag=lag)
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     if threads is None:
