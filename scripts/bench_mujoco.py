@@ -5,7 +5,8 @@ and a batch of 1 and of ``--batch`` runs (gains scaled by factors in [0.7, 1.3],
 prints the median wall time of ``--repeat`` calls of ``simulate(backend="native")``,
 ``simulate(backend="numpy")`` and ``simulate_mujoco`` with 1 and 2 threads and with
 Coulomb friction at every RK4 stage (``coulomb="stage"``, 1 thread; the same as 1 thread
-on an arm without friction), after one untimed call each (which builds the native loop if
+on an arm without friction), and the batch halved across two warm worker processes (as a
+sweep's chunks run), after one untimed call each (which builds the native loop if
 needed), and the ratios to the native loop.
 
     python scripts/bench_mujoco.py                       # arm3dof with STSMC, UR5 with PID
@@ -15,9 +16,11 @@ needed), and the ratios to the native loop.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -34,6 +37,28 @@ GIVEN = {"law": "thesis", "switching": "tanh", "eps": None, "torque_limit": None
          "anti_windup": True}
 
 
+@functools.lru_cache(maxsize=4)
+def _setup(robot_name: str, law: str):
+    """``(robot, resolved step scenario, Dynamics, law class, gains table)``, once a process."""
+    robot = load_robot(robot_name)
+    res = resolve_scenario(robot, load_scenario("step"))
+    cls = get_controller(law)
+    table = resolve_gains(cls, robot, res.q0, None, h=res.scenario.h)
+    return robot, res, Dynamics(robot), cls, table
+
+
+def _mujoco_rows(robot_name: str, law: str, scale: np.ndarray) -> int:
+    """One worker process's share of the batch on the MuJoCo plant (the runs it did)."""
+    robot, res, dyn, cls, table = _setup(robot_name, law)
+    sc = res.scenario
+    gains = {g: np.asarray(a, dtype=float) * scale for g, a in table.items()}
+    ctrl = cls(dyn, gains, **options_for(cls, robot, GIVEN))
+    simulate_mujoco(dyn, ctrl, sc.reference, res.q0, duration=sc.duration, h=sc.h,
+                    substeps=sc.substeps, friction=res.friction, disturbance=sc.disturbance,
+                    wrap=robot.wrap_mask(), on_divergence="mark", threads=1)
+    return int(scale.shape[0])
+
+
 def median_time(fn: Callable[[], object], repeat: int) -> float:
     fn()  # untimed: builds the native loop, warms the caches
     times = []
@@ -44,7 +69,8 @@ def median_time(fn: Callable[[], object], repeat: int) -> float:
     return statistics.median(times)
 
 
-def bench(robot_name: str, law: str, batch: int, repeat: int) -> None:
+def bench(robot_name: str, law: str, batch: int, repeat: int,
+          pool: ProcessPoolExecutor) -> None:
     robot = load_robot(robot_name)
     res = resolve_scenario(robot, load_scenario("step"))
     sc = res.scenario
@@ -75,6 +101,10 @@ def bench(robot_name: str, law: str, batch: int, repeat: int) -> None:
     }
     if batch == 1:
         runs.pop("mujoco 2 threads")
+    else:  # the batch halved across two warm worker processes, as a sweep's chunks
+        halves = np.array_split(scale, 2)
+        runs["mujoco 2 processes"] = lambda: sum(pool.map(
+            _mujoco_rows, [robot_name] * 2, [law] * 2, halves))
     times = {name: median_time(fn, repeat) for name, fn in runs.items()}
     steps = round(sc.duration / sc.h)
     print(f"{robot_name} ({robot.nv} joints), {law}, batch {batch}, {steps} control steps "
@@ -92,10 +122,11 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    for spec in args.robot or ["arm3dof:stsmc", "ur5:pid"]:
-        robot, _, law = spec.partition(":")
-        for batch in (1, args.batch):
-            bench(robot, law or "pid", batch, args.repeat)
+    with ProcessPoolExecutor(2) as pool:
+        for spec in args.robot or ["arm3dof:stsmc", "ur5:pid"]:
+            robot, _, law = spec.partition(":")
+            for batch in (1, args.batch):
+                bench(robot, law or "pid", batch, args.repeat, pool)
 
 
 if __name__ == "__main__":

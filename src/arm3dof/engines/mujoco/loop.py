@@ -31,15 +31,19 @@ When each force is evaluated:
   from the closed-form lag); it tends to the Pinocchio plant's closed-form lag as the step
   shrinks against ``τa``. The recorded ``tau`` is the activation at the control instants.
 
-Threads: MuJoCo releases the GIL inside ``mj_step``, so a batch split into ``threads``
+Cores: MuJoCo releases the GIL inside ``mj_step``, so a batch split into ``threads``
 chunks (each its own ``MjModel``/``MjData`` of stacked arms) steps them in a thread pool
-while the law runs on the whole batch in the calling thread.
+while the law runs on the whole batch in the calling thread. The law (NumPy on small
+arrays, holding the GIL) is about half of a period's time at 100 runs, so two threads can
+gain little; on a shared 2-core machine (load average 6–10) two threads ran at between
+0.6× and 1.6× the speed of one in ten measurements, hence one thread by default. A sweep
+uses the cores through processes instead: each of its chunks is one call here, and the
+sweep's ``processes`` executor runs chunks side by side.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
@@ -65,9 +69,6 @@ from .model import actuator_addresses, build_model, joint_addresses
 from .stages import coulomb_at_every_stage
 
 __all__ = ["plant_models", "simulate_mujoco"]
-
-#: Runs per thread below which the thesis arm's step gains nothing from another thread.
-RUNS_PER_THREAD = 16
 
 
 def plant_models(plant: Any, batch: int) -> tuple[list[pin.Model], np.ndarray | None,
@@ -173,8 +174,8 @@ def simulate_mujoco(
     :class:`~arm3dof.model.batch.PlantBatch` (one model per run, its own friction), see
     :func:`plant_models`. ``actuator`` may be a lag without a rate limit (MuJoCo's
     actuator dynamics; the same as ``options.motor_lag``). ``threads``: MuJoCo models
-    stepped in parallel (None: the cores this process may use, at most one per
-    :data:`RUNS_PER_THREAD` runs). See the module docstring for when each force is
+    stepped in parallel, the batch split among them (None: 1; see the module docstring).
+    See the module docstring for when each force is
     evaluated. ``coulomb`` (None: ``options.coulomb``): when Coulomb friction is
     evaluated, ``"substep"`` (at each
     substep's start, through ``qfrc_applied``) or ``"stage"`` (at every RK4 stage, through
@@ -240,9 +241,8 @@ def simulate_mujoco(
     at_substeps = coulomb == "substep" and bool(np.any(fs))
     opts = replace(options, motor_lag=lag)
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-    if threads is None:
-        threads = max(1, min(cores, batch // RUNS_PER_THREAD))
+    if threads is None:  # measured: no gain from a second thread on a loaded machine
+        threads = 1
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"threads must be an integer >= 1, got {threads!r}")
     nchunks = min(threads, batch)
