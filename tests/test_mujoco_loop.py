@@ -235,3 +235,13 @@ def test_a_sweeps_chunk_per_run_plants_friction_and_noise():
     assert np.abs(got.q - ref.q).max() < AGREE
     held = simulate_mujoco(batch, ctrl3(), sc.reference, res.q0, **kw)
     assert 1e-6 < np.abs(held.q - ref.q).max() < 3e-3
+
+
+def test_damping_and_armature_slow_the_closed_loop_step():
+    """The controllers keep the rigid-body model; the plant's extra inertia and damping
+    slow its step (the error 0.3 s in is larger)."""
+    base = both("arm3dof", "pid", friction=False)[1]
+    k = 30  # t = 0.3 s
+    for opts in (MujocoOptions(damping=5.0), MujocoOptions(armature=0.5)):
+        slowed = both("arm3dof", "pid", friction=False, options=opts)[1]
+        assert np.abs(slowed.e[0, k]).sum() > 1.3 * np.abs(base.e[0, k]).sum(), opts
