@@ -235,6 +235,9 @@ def test_a_sweeps_chunk_per_run_plants_friction_and_noise():
     assert np.abs(got.q - ref.q).max() < AGREE
     held = simulate_mujoco(batch, ctrl3(), sc.reference, res.q0, **kw)
     assert 1e-6 < np.abs(held.q - ref.q).max() < 3e-3
+    with pytest.raises(ConfigError, match="its own friction"):
+        simulate_mujoco(batch, ctrl3(), sc.reference, res.q0,
+                        **{**kw, "friction": res.friction})
 
 
 def test_damping_and_armature_slow_the_closed_loop_step():

@@ -231,6 +231,9 @@ def simulate_mujoco(
     fv = np.zeros((batch, n))
     fs = np.zeros((batch, n))
     smooth, eps = False, 1.0
+    if friction is not None and friction.active and fs_b is not None:
+        raise ConfigError("this PlantBatch carries its own friction: pass friction=None (the "
+                          "MuJoCo plant takes one of the two)")
     if friction is not None and friction.active:
         fv[:] = np.asarray(friction.viscous, dtype=float)
         fs[:] = np.asarray(friction.coulomb, dtype=float)
