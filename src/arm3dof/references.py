@@ -14,7 +14,7 @@ import numpy as np
 
 from .exceptions import ConfigError
 
-__all__ = ["Ramp", "Reference", "Setpoints", "Sine", "Step"]
+__all__ = ["Fourier", "Ramp", "Reference", "Setpoints", "Sine", "Step"]
 
 Samples = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -101,3 +101,42 @@ class Sine:
         ph = np.asarray(self.phase) if self.phase else np.zeros_like(c)
         arg = w * t + ph
         return c + a * np.sin(arg), a * w * np.cos(arg), -a * w**2 * np.sin(arg)
+
+
+@dataclass(frozen=True)
+class Fourier:
+    """A finite Fourier series per joint (the periodic excitation of Swevers, Ganseman,
+    Tükel, De Schutter & Van Brussel, IEEE Trans. Robotics and Automation 13(5), 1997):
+
+        θr_i(t) = centre_i + Σ_l [ a_il sin(2π l f t) + b_il cos(2π l f t) ]   [rad]
+
+    with base frequency ``f`` [Hz], harmonics l = 1..L, and ``a``, ``b`` of shape (n, L)
+    [rad] (position amplitudes). The period is 1/f.
+    """
+
+    centre: tuple[float, ...]
+    frequency: float
+    a: tuple[tuple[float, ...], ...]
+    b: tuple[tuple[float, ...], ...]
+
+    def __post_init__(self) -> None:
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        n = len(self.centre)
+        if a.ndim != 2 or a.shape != b.shape or a.shape[0] != n or a.shape[1] < 1:
+            raise ConfigError(f"fourier a and b must both be {n} rows (one per joint) of the "
+                              f"same number >= 1 of harmonics, got shapes {a.shape}, {b.shape}")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise ConfigError("fourier a and b must be finite numbers [rad]")
+        if not (np.isfinite(self.frequency) and self.frequency > 0):
+            raise ConfigError(f"fourier frequency must be > 0 Hz, got {self.frequency}")
+
+    def sample(self, t: np.ndarray) -> Samples:
+        t = np.asarray(t, dtype=float)
+        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        w = 2 * np.pi * self.frequency * np.arange(1, a.shape[1] + 1)  # (L,)
+        arg = t[:, None] * w  # (T, L)
+        sn, cs = np.sin(arg), np.cos(arg)
+        q = np.asarray(self.centre) + sn @ a.T + cs @ b.T
+        v = (cs * w) @ a.T - (sn * w) @ b.T
+        acc = -(sn * w**2) @ a.T - (cs * w**2) @ b.T
+        return q, v, acc

@@ -19,7 +19,7 @@ import numpy as np
 from ..actuator import Actuator
 from ..exceptions import ConfigError, UnknownName
 from ..perturbations import Disturbance, Friction, Noise, Pulse
-from ..references import Ramp, Reference, Setpoints, Sine, Step
+from ..references import Fourier, Ramp, Reference, Setpoints, Sine, Step
 from ..robots.robot import Robot
 from ..sensor import Sensor
 from ..tomlfile import read_toml
@@ -42,6 +42,7 @@ _REFERENCE = {
     "setpoints": {"kind", "times", "targets"},
     "ramp": {"kind", "slope", "start", "t0"},
     "sine": {"kind", "amplitude", "frequency", "phase", "centre"},
+    "fourier": {"kind", "frequency", "centre", "a", "b"},
 }
 _SECTIONS = {
     "initial": {"q", "v"},
@@ -326,6 +327,17 @@ def _reference(table: Any, q0: tuple[float, ...]) -> Reference:
         start = _floats(table.get("start", q0), "reference.start", n)
         t0 = _number(table.get("t0", 0.0), "reference.t0", positive=False)
         return Ramp(start, _floats(table.get("slope"), "reference.slope", n), t0)
+    if kind == "fourier":  # a, b: one list of harmonic amplitudes [rad] per joint
+        rows = {}
+        for key in ("a", "b"):
+            val = table.get(key)
+            if not isinstance(val, list) or len(val) != n:
+                raise ConfigError(f"reference.{key} must be {n} lists (one per joint) of "
+                                  "harmonic amplitudes [rad]")
+            rows[key] = tuple(_floats(r, f"reference.{key}[i]") for r in val)
+        return Fourier(_floats(table.get("centre", q0), "reference.centre", n),
+                       _number(table.get("frequency"), "reference.frequency"),
+                       rows["a"], rows["b"])
     centre = _floats(table.get("centre", q0), "reference.centre", n)
     phase = _floats(table.get("phase", 0.0), "reference.phase", n)
     return Sine(centre, _floats(table.get("amplitude"), "reference.amplitude", n),
