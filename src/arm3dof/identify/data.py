@@ -38,7 +38,7 @@ __all__ = ["DEFAULT_CUTOFF", "MIN_SAMPLES", "IdentificationData", "load_data", "
 
 #: Default cut-off of the low-pass filter [Hz] (far above an excitation's harmonics, below
 #: the 50 Hz Nyquist frequency of h = 0.01 s; lower it for noisy encoders).
-DEFAULT_CUTOFF = 20.0
+DEFAULT_CUTOFF = 10.0
 #: Order of the Butterworth filter (applied forward and backward: twice the order).
 FILTER_ORDER = 4
 #: Fewest samples a data set may have.
