@@ -22,12 +22,12 @@ CHANGE = PlantChange(mass_scale=1.3, friction_scale=1.5)
 FRICTION = (0.003, 0.04)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def robot(name: str):
     return load_robot(name)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def excitation(name: str, evaluations: int = 300):
     return design_excitation(robot(name), seed=0, evaluations=evaluations)
 

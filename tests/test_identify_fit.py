@@ -4,13 +4,12 @@ on every arm, and the files of the identify study."""
 
 from __future__ import annotations
 
-import tomllib
-
 import numpy as np
 import pinocchio as pin
 import pytest
-from _identify import ARMS, CHANGE, FRICTION, excite_run, robot
+import tomllib
 
+from _identify import ARMS, CHANGE, FRICTION, excite_run, robot
 from arm3dof.identify.fit import pseudo_inertia
 from arm3dof.identify.run import identify, run_identify
 from arm3dof.model.mismatch import plant_model

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _identify import ARMS, excite_run, read, rewrite, robot
 
+from _identify import ARMS, excite_run, read, rewrite, robot
 from arm3dof.exceptions import ConfigError
 from arm3dof.identify.run import run_identify
 

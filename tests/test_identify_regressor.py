@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from _identify import ARMS, robot
 
+from _identify import ARMS, robot
 from arm3dof.identify.fit import from_log_cholesky, pseudo_inertia, to_log_cholesky
 from arm3dof.identify.regressor import base_parameters, nominal_parameters, stacked_regressor
 

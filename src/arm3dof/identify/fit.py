@@ -199,7 +199,7 @@ class ConsistentFit:
 
 def consistent_fit(W: np.ndarray, tau: np.ndarray, sigma: np.ndarray, nominal: np.ndarray,
                    nb: int, *, keep: np.ndarray | None = None,
-                   max_iterations: int = 200) -> ConsistentFit:
+                   max_iterations: int = 100) -> ConsistentFit:
     """Fit every body realisable (see the module docstring).
 
     Args:

@@ -69,9 +69,9 @@ def identified_urdf(robot: Robot, pi: np.ndarray) -> str:
     children: dict[str, list[str]] = {}
     for el in root.findall("joint"):
         if el.get("type") == "fixed":
-            parent, child = el.find("parent"), el.find("child")
-            if parent is not None and child is not None:
-                children.setdefault(parent.get("link", ""), []).append(child.get("link", ""))
+            p_el, c_el = el.find("parent"), el.find("child")
+            if p_el is not None and c_el is not None:
+                children.setdefault(p_el.get("link", ""), []).append(c_el.get("link", ""))
     for j, name in enumerate(robot.joint_names):
         body = np.asarray(pi[10 * j: 10 * j + 10], dtype=float)
         if not body[0] > 0 or np.linalg.eigvalsh(pseudo_inertia(body))[0] <= 0:
@@ -87,8 +87,8 @@ def identified_urdf(robot: Robot, pi: np.ndarray) -> str:
             lumped.append(nxt)
             stack.extend(children.get(nxt, []))
         for other in lumped:
-            for old in links[other].findall("inertial"):
-                links[other].remove(old)
+            for gone in links[other].findall("inertial"):
+                links[other].remove(gone)
         old = link.find("inertial")
         new = _inertial(body)
         if old is not None:
