@@ -120,8 +120,12 @@ class Fourier:
     b: tuple[tuple[float, ...], ...]
 
     def __post_init__(self) -> None:
-        a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
         n = len(self.centre)
+        try:
+            a, b = np.asarray(self.a, dtype=float), np.asarray(self.b, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"fourier a and b must both be {n} rows (one per joint) of "
+                              "the same number of harmonic amplitudes [rad]") from None
         if a.ndim != 2 or a.shape != b.shape or a.shape[0] != n or a.shape[1] < 1:
             raise ConfigError(f"fourier a and b must both be {n} rows (one per joint) of the "
                               f"same number >= 1 of harmonics, got shapes {a.shape}, {b.shape}")
