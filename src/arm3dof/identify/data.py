@@ -11,15 +11,15 @@ file recorded on a real robot with the same columns, one row per sample:
 
 Joint names are the robot's (``arm3dof robots --joints`` lists them); the column order
 does not matter. Other columns (``controller``, ``q_ref_*``, ``e_*``) are ignored; a
-``controller`` column with several controllers needs ``controller=`` to choose one rows.
+``controller`` column with several controllers needs ``controller=`` to choose whose rows.
 
 The accelerations are not measured: positions (and, with ``velocity="differentiate"``,
-speeds) are low-pass filtered with a zero-phase forward-backward Butterworth filter
-(order :data:`FILTER_ORDER`, ``scipy.signal.filtfilt``; Gustafsson, IEEE Trans. Signal
-Processing 1996) and differentiated by central differences. The torques are filtered by the
-same filter (Gautier's parallel filtering, Gautier & Poignet, Int. J. Adaptive Control and
-Signal Processing 2001), so torque and regressor see the same delay-free filter. A torque
-held over a period (zero-order hold, as ``arm3dof run`` and most drives apply it) acts at
+speeds) are low-pass filtered with a zero-phase forward-backward Butterworth filter (order
+:data:`FILTER_ORDER`; what ``scipy.signal.filtfilt`` computes, see :mod:`.lowpass`) and
+differentiated by central differences. The torques are filtered by the same filter
+(Gautier's parallel filtering, Gautier & Poignet, Int. J. Adaptive Control and Signal
+Processing 2001), so torque and regressor see the same delay-free filter. A torque held
+over a period (zero-order hold, as ``arm3dof run`` and most drives apply it) acts at
 mid-period: the central difference at sample k spans the torques of samples k − 1 and k,
 so their mean is used (``hold="zoh"``; ``hold="sample"`` takes the torque as sampled).
 """
@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import ConfigError
+from .lowpass import zero_phase_lowpass
 
 __all__ = ["DEFAULT_CUTOFF", "MIN_SAMPLES", "IdentificationData", "load_data", "prepare"]
 
@@ -170,10 +171,7 @@ def load_data(path: str | Path, joint_names: list[str], *, controller: str | Non
 
 
 def _lowpass(x: np.ndarray, h: float, cutoff: float) -> np.ndarray:
-    from scipy.signal import butter, filtfilt
-
-    b, a = butter(FILTER_ORDER, cutoff * 2.0 * h)  # cut-off relative to Nyquist 1/(2h)
-    return np.asarray(filtfilt(b, a, x, axis=0))
+    return zero_phase_lowpass(x, h, cutoff, FILTER_ORDER)
 
 
 def prepare(raw: RawData, joint_names: list[str], *, cutoff: float = DEFAULT_CUTOFF,

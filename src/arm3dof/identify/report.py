@@ -59,15 +59,12 @@ def write_torque_figure(path: Path, t: np.ndarray, measured: np.ndarray,
     validation run ``(t, measured, predicted)``."""
     import io
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no global state, a faster import
 
     n = len(joint_names)
     cols = 1 if validation is None else 2
-    fig, axes = plt.subplots(n, cols, figsize=(6.0 * cols, 1.6 * n + 0.8), squeeze=False,
-                             sharex="col")
+    fig = Figure(figsize=(6.0 * cols, 1.6 * n + 0.8))
+    axes = fig.subplots(n, cols, squeeze=False, sharex="col")
     sets = [(t, measured, predicted, "identification data")]
     if validation is not None:
         sets.append((*validation, "validation run"))
@@ -84,7 +81,6 @@ def write_torque_figure(path: Path, t: np.ndarray, measured: np.ndarray,
     fig.subplots_adjust(left=0.12, right=0.98, top=0.94, bottom=0.08, hspace=0.15, wspace=0.3)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 
 
