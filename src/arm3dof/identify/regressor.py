@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from ..exceptions import ConfigError
 from ..robots.robot import Robot
@@ -158,6 +157,8 @@ def base_parameters(robot: Robot, *, samples: int = 0, seed: int = 0) -> BasePar
         samples: random states (default: enough for 4 rows per parameter).
         seed: seed of the states.
     """
+    import scipy.linalg
+
     model = robot.model
     p = 10 * (model.njoints - 1) + 2 * model.nv
     count = samples or max(50, 4 * p // model.nv + 1)
@@ -201,6 +202,8 @@ def check_excitation(W_base: np.ndarray, base: BaseParameters,
         return cond
     bad: list[int] = list(np.flatnonzero(dead))
     if not bad:
+        import scipy.linalg
+
         _, R, piv = scipy.linalg.qr(W_base / scale, mode="economic", pivoting=True)
         diag = np.abs(np.diag(R))
         bad = [int(i) for i in piv[diag < diag[0] / MAX_CONDITION]] or [int(piv[-1])]
