@@ -1,0 +1,124 @@
+"""The identification study behind docs/identification.md: the thesis arm with links 1.3×
+heavier, friction 1.5× and a noisy 16-bit encoder, and UR5 with a 2 kg payload, each
+identified from one excitation run tracked by CTC; prints the tables as Markdown.
+
+    python scripts/identification.py [OUT.md]
+
+Tables: the base parameters identified (WLS, standard deviation) against the true plant's,
+the friction, the relative RMS torque error per joint, and the worst relative error of the
+identified M(q) and G(q) over 500 random configurations. (The closed-loop comparison with
+the identified model needs ``--model`` on ``run``; it is not part of this script yet.)
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from arm3dof import load_robot, run_experiment  # noqa: E402
+from arm3dof.identify.excitation import design_excitation, excitation_scenario  # noqa: E402
+from arm3dof.identify.regressor import nominal_parameters  # noqa: E402
+from arm3dof.identify.run import identify  # noqa: E402
+from arm3dof.model.mismatch import PlantChange, plant_model  # noqa: E402
+from arm3dof.scenarios.scenario import scenario_from_dict  # noqa: E402
+from arm3dof.studies.experiment import write_outputs  # noqa: E402
+
+CASES = {
+    "arm3dof": PlantChange(mass_scale=1.3, friction_scale=1.5),
+    "ur5": PlantChange(payload=2.0, friction_scale=1.5),
+}
+FRICTION = (0.003, 0.04)  # the thesis's Fv [N·m·s/rad], Fs [N·m], before the scale
+ENCODER_BITS = 16
+
+
+def _quantise(path: Path, bits: int) -> None:
+    res = 2 * np.pi / 2**bits
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    cols = [i for i, c in enumerate(header) if c.startswith("q_") and not c.startswith("q_ref_")]
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        for i in cols:
+            cells[i] = repr(res * round(float(cells[i]) / res))
+        out.append(",".join(cells))
+    path.write_text("\n".join(out) + "\n")
+
+
+def _model(robot, pi):
+    m = pin.Model(robot.model)
+    for j in range(1, m.njoints):
+        m.inertias[j] = pin.Inertia.FromDynamicParameters(pi[10 * (j - 1): 10 * j])
+    return m
+
+
+def _worst(robot, model, true, states=500):
+    rng = np.random.default_rng(0)
+    di, dt = model.createData(), true.createData()
+    wm = wg = 0.0
+    for _ in range(states):
+        q = rng.uniform(np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi))
+        mi, mt = pin.crba(model, di, q), pin.crba(true, dt, q)
+        mi, mt = np.triu(mi) + np.triu(mi, 1).T, np.triu(mt) + np.triu(mt, 1).T
+        gt = pin.computeGeneralizedGravity(true, dt, q)
+        wm = max(wm, np.linalg.norm(mi - mt) / np.linalg.norm(mt))
+        wg = max(wg, np.linalg.norm(pin.computeGeneralizedGravity(model, di, q) - gt)
+                 / np.linalg.norm(gt))
+    return wm, wg
+
+
+def study(name: str, change: PlantChange, work: Path) -> list[str]:
+    robot = load_robot(name)
+    exc = design_excitation(robot, seed=0)
+    table = excitation_scenario(robot, exc, friction=FRICTION)
+    table["sensor"] = {"noise": 1e-4}
+    exp = run_experiment(robot, scenario_from_dict(table, "excite"), ["ctc"], plant=change,
+                         backend="numpy")
+    run = work / name
+    write_outputs(exp, run)
+    _quantise(run / "trajectory.csv", ENCODER_BITS)
+    res = identify(robot, run)
+    true_model = plant_model(robot, change)
+    fs = change.friction_scale
+    true = nominal_parameters(true_model, FRICTION[0] * fs, FRICTION[1] * fs)
+    beta = res.base.project(true)
+    lines = [f"## {name}: {change.as_dict()}", "",
+             f"Excitation condition number {exc.condition:.3g} (on the data "
+             f"{res.condition:.3g}); {res.base.rank} base parameters; identified in "
+             f"{res.seconds:.2f} s.", "",
+             "| base parameter | true | identified (WLS) | σ |", "|---|---:|---:|---:|"]
+    for e, t, b, s in zip(res.base.expressions(3), beta, res.ls.wls, res.ls.std, strict=True):
+        lines.append(f"| `{e}` | {t:.4g} | {b:.4g} | {s:.2g} |")
+    fv, fsc = res.friction
+    lines += ["", "| joint | Fv true | Fv | Fs true | Fs | rel. RMS torque error |",
+              "|---|---:|---:|---:|---:|---:|"]
+    for j, jn in enumerate(robot.joint_names):
+        lines.append(f"| {jn} | {FRICTION[0] * fs:.4g} | {fv[j]:.4g} | {FRICTION[1] * fs:.4g} "
+                     f"| {fsc[j]:.4g} | {res.rel_rms[j]:.2%} |")
+    wm, wg = _worst(robot, _model(robot, res.consistent.pi), true_model)
+    nm, ng = _worst(robot, robot.model, true_model)
+    lines += ["", f"Worst relative error over 500 configurations: M(q) {wm:.2%} (nominal "
+              f"model {nm:.2%}), G(q) {wg:.2%} (nominal {ng:.2%}).", ""]
+    return lines
+
+
+def main() -> None:
+    out = ["# Identification (generated by scripts/identification.py)", ""]
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, change in CASES.items():
+            out += study(name, change, Path(tmp))
+    text = "\n".join(out) + "\n"
+    if len(sys.argv) > 1:
+        Path(sys.argv[1]).write_text(text)
+    else:
+        print(text)
+
+
+if __name__ == "__main__":
+    main()
