@@ -123,7 +123,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--duration", type=_float, default=10.0, metavar="S",
                    help="period of the series and duration of the run [s] (default 10)")
     e.add_argument("--harmonics", type=positive_int, default=5,
-                   help="harmonics per joint (default 5)")
+                   help="harmonics per joint, 2 to 20 (default 5)")
     e.add_argument("--acceleration", type=_float, default=DEFAULT_ACCELERATION,
                    metavar="RAD_S2", help="bound on the joint accelerations [rad/s²] "
                                           f"(default {DEFAULT_ACCELERATION:g})")

@@ -4,7 +4,9 @@ IEEE Trans. Robotics and Automation 13(5), 1997),
 
     θ_i(t) = c_i + Σ_{l=1..L} [ a_il sin(2π l f t) + b_il cos(2π l f t) ],
 
-periodic with period 1/f, so the run can be averaged and its end joins its start. The
+periodic with period 1/f, so the run can be averaged and its end joins its start; the
+coefficients satisfy Σ_l l·a_il = 0 and Σ_l l²·b_il = 0, so each joint starts and ends at
+rest (θ̇ = θ̈ = 0), as a run on any arm starts. The
 coefficients are chosen (seeded) to minimise the condition number of the column-scaled base
 regressor (:mod:`.regressor`, friction columns included) sampled over one period, subject
 to the joint limits: every candidate is scaled down until it stays inside
@@ -72,7 +74,7 @@ def design_excitation(robot: Robot, *, harmonics: int = 5, period: float = 10.0,
     """Optimise a Fourier excitation for ``robot`` (see the module docstring).
 
     Args:
-        harmonics: L, harmonics per joint; period: 1/f [s]; seed: the search's seed;
+        harmonics: L, harmonics per joint (2 to 20); period: 1/f [s]; seed: the search's seed;
         acceleration: bound on |θ̈| [rad/s²]; margin: fraction of the position range;
         speed_fraction: fraction of the URDF's speed limit; starts: random starts;
         evaluations: most objective evaluations of the refinement.
@@ -81,7 +83,7 @@ def design_excitation(robot: Robot, *, harmonics: int = 5, period: float = 10.0,
         ConfigError: a parameter out of range.
     """
     for name, val, ok in (("harmonics", harmonics, isinstance(harmonics, int) and
-                           1 <= harmonics <= 20),
+                           2 <= harmonics <= 20),
                           ("period", period, np.isfinite(period) and 0.5 <= period <= 600),
                           ("acceleration", acceleration, np.isfinite(acceleration) and
                            acceleration > 0),
@@ -103,6 +105,9 @@ def design_excitation(robot: Robot, *, harmonics: int = 5, period: float = 10.0,
     def shaped(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, b = x[: n * L].reshape(n, L), x[n * L:].reshape(n, L)
         a, b = a / np.arange(1, L + 1), b / np.arange(1, L + 1)  # higher harmonics smaller
+        # start (and end) at rest: θ̇(0) = Σ ω_l a_l = 0 and θ̈(0) = −Σ ω_l² b_l = 0
+        a = a - np.outer(a @ w, w) / (w @ w)
+        b = b - np.outer(b @ w**2, w**2) / (w**2 @ w**2)
         dq = sn @ a.T + cs @ b.T
         v = (cs * w) @ a.T - (sn * w) @ b.T
         acc = -(sn * w**2) @ a.T - (cs * w**2) @ b.T
