@@ -38,6 +38,9 @@ COMMANDS: tuple[tuple[str, str, dict[str, str]], ...] = (
         "certify": "check a sliding-mode law's gains against the stability theory"}),
     ("sweep", "add_parser", {
         "sweep": "Monte-Carlo robustness sweep: uncertain plants, every controller"}),
+    ("identify", "add_parser", {
+        "excite": "write an excitation scenario for identification",
+        "identify": "identify the arm's dynamic model from a run or a recorded CSV"}),
     ("report", "add_parser", {"report": "write report.html for a run directory"}),
     ("robots", "add_parsers", {
         "robots": "list the robots --robot accepts",
@@ -115,6 +118,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
     except Arm3dofError as exc:  # one line, whatever a path or value in it holds
+        if "-v" in argv or "--verbose" in argv:  # the cause (a plug-in's own traceback)
+            import traceback
+
+            traceback.print_exception(exc)
         text = str(exc).replace("\r", "\\r").replace("\n", "\\n")
         print(f"arm3dof: error: {text}", file=sys.stderr)
         return exc.exit_code

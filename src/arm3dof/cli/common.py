@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..controllers import CONTROLLERS, Controller, get_controller
+from ..controllers.options import add_option_arguments, options_from_namespace, unused_options
 from ..exceptions import ConfigError
 
 __all__ = [
@@ -105,20 +106,6 @@ def _positive_float(text: str) -> float:
     value = nonneg_float(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
-def _torque_limit(text: str) -> float | str:
-    if text == "urdf":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a number [N·m] or 'urdf', got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"the torque limit must be > 0 and finite, got "
-                                         f"{value}")
     return value
 
 
@@ -254,50 +241,23 @@ def load_scenario_from(args: argparse.Namespace, name: str):
         h=args.h, substeps=args.substeps, duration=args.duration)
 
 
-def _takers(option: str) -> str:
-    names = [n for n, c in CONTROLLERS.items() if option in c.options]
-    return ", ".join(names) or "none"
-
-
 def add_controller_options(p: argparse.ArgumentParser) -> None:
-    """``--law``, ``--switching``, ``--eps``, ``--torque-limit``, ``--no-anti-windup``; the
-    help says which registered laws take each."""
-    g = p.add_argument_group("controller options", "each law takes the options it lists "
-                             "(`arm3dof controllers`); the others ignore them")
-    g.add_argument("--law", type=choice(("thesis", "full")), default="thesis",
-                   help="the thesis's sliding-mode law, or with the equivalent-control term "
-                        f"−M c∘ė (default thesis; {_takers('law')})")
-    g.add_argument("--switching", type=choice(("tanh", "sign", "sat")), default="tanh",
-                   help=f"switching function: tanh(s/eps), sign(s), sat(s/eps) (default tanh; "
-                        f"{_takers('switching')})")
-    g.add_argument("--eps", type=float, metavar="RAD/S",
-                   help="boundary layer of tanh/sat [rad/s] (default: each law's, e.g. "
-                        + ", ".join(f"{c.default_eps:g} {n}" for n, c in CONTROLLERS.items()
-                                    if "eps" in c.options) + ")")
-    g.add_argument("--torque-limit", type=_torque_limit, metavar="N·m|urdf",
-                   help="saturate |u| at this [N·m], or 'urdf' for the URDF's effort limits "
-                        f"({_takers('torque_limit')})")
-    g.add_argument("--no-anti-windup", dest="anti_windup", action="store_false",
-                   help="with a torque limit, keep integrating while saturated "
-                        f"({_takers('anti_windup')})")
+    """The flags of the declared controller options (``--law``, ``--switching``, ``--eps``,
+    ``--torque-limit``, ``--no-anti-windup``: :class:`arm3dof.controllers.options.
+    ControllerOptions`); the help says which registered laws take each."""
+    add_option_arguments(p, CONTROLLERS)
 
 
 def controller_options(args: argparse.Namespace) -> dict[str, Any]:
-    return {"law": args.law, "switching": args.switching, "eps": args.eps,
-            "torque_limit": args.torque_limit, "anti_windup": args.anti_windup}
+    """The controller options of parsed arguments, by name."""
+    return options_from_namespace(args)
 
 
 def warn_unused_options(args: argparse.Namespace, classes: Sequence[type[Controller]]) -> None:
     """Tell the user when an option they set applies to none of the controllers run."""
-    set_by_user = {"law": args.law != "thesis", "switching": args.switching != "tanh",
-                   "eps": args.eps is not None, "torque_limit": args.torque_limit is not None,
-                   "anti_windup": not args.anti_windup}
-    for opt, given in set_by_user.items():
-        if given and not any(opt in c.options for c in classes):
-            flag = "--no-anti-windup" if opt == "anti_windup" else "--" + opt.replace("_", "-")
-            print(f"arm3dof: note: {flag} does not apply to "
-                  f"{', '.join(c.name for c in classes)} (it applies to {_takers(opt)})",
-                  file=sys.stderr)
+    for flag, who in unused_options(options_from_namespace(args), classes, CONTROLLERS):
+        print(f"arm3dof: note: {flag} does not apply to "
+              f"{', '.join(c.name for c in classes)} (it applies to {who})", file=sys.stderr)
 
 
 def add_mismatch_arguments(parser: argparse.ArgumentParser) -> None:

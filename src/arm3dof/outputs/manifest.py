@@ -49,7 +49,7 @@ __all__ = ["KINDS", "SCHEMA", "build_manifest", "controller_record", "read_manif
 #: Version of the manifest layout.
 SCHEMA = 2
 #: The commands that write a manifest.
-KINDS = ("run", "compare", "tune", "sweep")
+KINDS = ("run", "compare", "tune", "sweep", "certify")
 
 
 def _sha256(path: Path) -> str:
@@ -76,10 +76,13 @@ def _scenario(setup: ResolvedScenario) -> dict[str, Any]:
 
 def controller_record(cls: type[Controller], gains: Mapping[str, Any],
                       options: Mapping[str, Any], diverged_at: float | None = None, *,
-                      reported: Mapping[str, Any] | None = _UNSET) -> dict[str, Any]:
+                      reported: Mapping[str, Any] | None = _UNSET,
+                      backend: str = "", backend_note: str = "") -> dict[str, Any]:
     """A controller's entry: label, where its class comes from, gains, w, options, the
     figures published for the law (``reported``: :meth:`arm3dof.presets.Preset.reported`,
-    None if there are none), and when its run diverged [s] (None: it did not).
+    None if there are none), when its run diverged [s] (None: it did not), and the backend
+    that ran it (``"native"`` or ``"numpy"``, with why when it is not what was asked:
+    :attr:`arm3dof.result.SimResult.backend_note`).
 
     compat: remove the default when call sites switch — without ``reported`` the entry has
     no such key and :func:`build_manifest` fills it from the robot's preset.
@@ -91,6 +94,8 @@ def controller_record(cls: type[Controller], gains: Mapping[str, Any],
     if reported is not _UNSET:
         out["reported"] = None if reported is None else dict(reported)
     out["diverged_at"] = diverged_at
+    if backend:
+        out["backend"] = {"ran": backend, "note": backend_note}
     return out
 
 

@@ -204,7 +204,8 @@ def manifest(exp: Experiment, kind: str = "run",
     for name, cls in exp.controllers.items():
         res = exp.results[name]
         at = float(res.diverged_at[0]) if res.diverged[0] else None
-        records[name] = controller_record(cls, exp.gains[name], per.get(name, {}), at)
+        records[name] = controller_record(cls, exp.gains[name], per.get(name, {}), at,
+                                          backend=res.backend, backend_note=res.backend_note)
     options = {k: v for k, v in exp.options.items() if k != "per_controller"}
     return build_manifest(kind, exp.setup, records, options=options, command=command)
 

@@ -435,7 +435,9 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         elif defaults is not None:
             runs[f"{label} · default gains"] = defaults.results[name]
         figures = [p.name for p in write_figure_set(runs, out)]
-    record = controller_record(plan.cls, result.gains, tuned.options["per_controller"][name])
+    res = tuned.results[name]
+    record = controller_record(plan.cls, result.gains, tuned.options["per_controller"][name],
+                               backend=res.backend, backend_note=res.backend_note)
     tune_info = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(cfg).items()}
     tune_info.update({"statistic": plan.statistic, "robust_samples": len(plan.plants),
                       "best_cost": result.cost, "iterations_done": result.iterations,
