@@ -17,12 +17,17 @@ from arm3dof.controllers import CONTROLLERS, OpenLoop, get_controller
 from arm3dof.metrics import run_metrics
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.perturbations import Friction
+from arm3dof.presets import get_preset
 from arm3dof.scenarios import Scenario
 from arm3dof.simulate import SimResult
 from arm3dof.thesis import analytic as an
 from arm3dof.viz.plots import save_figure
 
-THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
+_STEP_KEYS = ("rise_time", "settling_time", "overshoot", "undershoot")
+#: The thesis's step figures (Tables 5.3–5.15): controller -> per joint (rise, settling,
+#: overshoot, undershoot).
+THESIS_STEP = {n: tuple(zip(*(r["metrics"][k] for k in _STEP_KEYS), strict=True))
+               for n in CONTROLLERS if (r := get_preset("thesis").reported(n, "step"))}
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "reproduction.md"

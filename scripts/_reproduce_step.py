@@ -34,11 +34,16 @@ from matplotlib.figure import Figure
 
 from arm3dof import load_gains, simulate
 from arm3dof.controllers import CONTROLLERS, get_controller
+from arm3dof.presets import get_preset
 from arm3dof.simulate import SimResult
 from arm3dof.thesis import analytic as an
 from arm3dof.viz.plots import plot_positions, plot_torques
 
-THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
+_STEP_KEYS = ("rise_time", "settling_time", "overshoot", "undershoot")
+#: The thesis's step figures (Tables 5.3–5.15): controller -> per joint (rise, settling,
+#: overshoot, undershoot).
+THESIS_STEP = {n: tuple(zip(*(r["metrics"][k] for k in _STEP_KEYS), strict=True))
+               for n in CONTROLLERS if (r := get_preset("thesis").reported(n, "step"))}
 
 
 # ----------------------------------------------------------------------------- 2. step table

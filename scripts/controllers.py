@@ -57,6 +57,7 @@ from arm3dof.controllers import ASTA, get_controller
 from arm3dof.controllers.gains import design_for, design_path
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.outputs import atomic_write_text
+from arm3dof.presets import get_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "controllers.md"
@@ -108,7 +109,8 @@ def section_laws() -> list[str]:
     for n in CTRLS:
         cls = get_controller(n)
         gains = ", ".join(f"`{g}`" for g in cls.gain_names)
-        rows.append([label(n), cls.summary, gains, "yes" if cls.thesis_gains else "no"])
+        published = get_preset("thesis").gains(n) is not None
+        rows.append([label(n), cls.summary, gains, "yes" if published else "no"])
     md.append(table(["law", "what it does", "gains", "thesis preset"], rows, left=4))
     md.append("\nThe sliding-mode laws share the surface `s = c∘e + ė` and the model "
               "feed-forward `u_ff = M θ̈r + C(θ, θ̇) θ̇r + G`; each law's docstring states it "

@@ -62,8 +62,13 @@ from _reproduce_variants import section_cost, section_erratum_g, section_switchi
 import arm3dof
 from arm3dof.controllers import CONTROLLERS
 from arm3dof.outputs import atomic_write_text
+from arm3dof.presets import get_preset
 
-THESIS_STEP = {n: c.thesis_step for n, c in CONTROLLERS.items() if c.thesis_step}
+_STEP_KEYS = ("rise_time", "settling_time", "overshoot", "undershoot")
+#: The thesis's step figures (Tables 5.3–5.15): controller -> per joint (rise, settling,
+#: overshoot, undershoot).
+THESIS_STEP = {n: tuple(zip(*(r["metrics"][k] for k in _STEP_KEYS), strict=True))
+               for n in CONTROLLERS if (r := get_preset("thesis").reported(n, "step"))}
 
 # The figures' keys in the order the document's list of figures names them.
 FIGURE_ORDER = ("step_pos", "step_tau", "dist", "setp", "ol", "sine", "ramp", "h")

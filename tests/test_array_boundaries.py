@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from arm3dof import Friction, Step, get_controller, load_robot, simulate
+from arm3dof.controllers.gains import load_gains
 from arm3dof.exceptions import ConfigError
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
@@ -156,7 +157,7 @@ def test_simulate_inputs_never_abort(what, bad):
 
 
 def test_simulate_refuses_nonsense_options():
-    ctrl = STSMC(DYN, dict(STSMC.thesis_gains or {}))
+    ctrl = STSMC(DYN, load_gains("thesis", STSMC.name))
     ref = Step(np.full(N, 0.1))
     with pytest.raises(ConfigError, match="on_divergence must be one of auto, raise, mark"):
         simulate(DYN, ctrl, ref, np.zeros(N), duration=0.05, on_divergence="explode")

@@ -31,6 +31,7 @@ from arm3dof.controllers import (
     get_controller,
     switch,
 )
+from arm3dof.controllers.gains import load_gains
 from arm3dof.controllers.options import (
     add_option_arguments,
     options_from_namespace,
@@ -90,7 +91,7 @@ def test_unused_options_are_found_from_the_declaration():
 
 
 def test_options_become_attributes_and_are_validated_in_one_place():
-    gains = dict(STSMC.thesis_gains or {})
+    gains = load_gains("thesis", STSMC.name)
     ctrl = STSMC(DYN, gains, law="full", switching="sat", eps=0.2, torque_limit=[5, 6, 7])
     assert (ctrl.law, ctrl.switching, ctrl.eps) == ("full", "sat", 0.2)
     np.testing.assert_array_equal(ctrl.torque_limit, [5.0, 6.0, 7.0])
@@ -116,12 +117,12 @@ def test_open_loop_is_an_ordinary_law_without_gains():
 def test_builtins_declare_their_theory_and_the_describing_function_follows():
     assert SMC.theory.reaching == "eta" and SMC.theory.surface == "c"
     assert STSMC.theory.twisting == ("k1", "k2") and ASTA.theory.adaptive
-    smc = SMC(DYN, dict(SMC.thesis_gains or {}))
+    smc = SMC(DYN, load_gains("thesis", SMC.name))
     g = smc.gains
     for a in (0.01, 0.3, 2.0):  # k + η N_sw(A), by hand with the describing function
         sw = smc.switching_df(a)
         assert smc.harmonic_gain(1, a, 5.0) == pytest.approx(g["k"][0, 1] + g["eta"][0, 1] * sw)
-    st = STSMC(DYN, dict(STSMC.thesis_gains or {}), switching="sign")
+    st = STSMC(DYN, load_gains("thesis", STSMC.name), switching="sign")
     # sign: N_sw(A) = 4/(πA)
     assert st.switching_df(0.5) == pytest.approx(4 / (math.pi * 0.5), rel=1e-4)
 

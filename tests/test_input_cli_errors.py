@@ -169,7 +169,7 @@ CASES = [
     case("gains-malformed-toml", f"{RUN} --gains in/malformed.toml", 3, "malformed TOML"),
     case("gains-missing-file", f"{RUN} --gains in/nope.toml", 3, "neither a preset"),
     case("gains-thesis-on-ur5", "run step --robot ur5 --gains thesis --out out", 3,
-         "tuned for the 3-DOF thesis arm"),
+         "tuned for the thesis's arm"),
     # scenarios
     case("scenario-unknown-key", "run in/unknown_key.toml --out out", 3, "unknown key(s)"),
     case("scenario-malformed", "run in/malformed.toml --out out", 3, "malformed TOML"),

@@ -18,9 +18,10 @@ import pytest
 
 from _cli import cli
 from arm3dof import load_robot, load_scenario, run_experiment
-from arm3dof.controllers import ASTA, CONTROLLERS, CTC, ISTSMC, STSMC, get_controller
+from arm3dof.controllers import ASTA, CONTROLLERS, CTC, ISTSMC, get_controller
 from arm3dof.controllers.istsmc import implicit_twist
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.presets import get_preset
 from arm3dof.thesis import analytic
 
 NEW = ("ctc", "asta", "istsmc")
@@ -51,9 +52,10 @@ def test_the_new_laws_are_registered_after_the_thesis_ones():
     for name, cls in zip(NEW, (CTC, ASTA, ISTSMC), strict=True):
         assert get_controller(name) is cls and cls.__doc__ and cls.summary
         assert set(cls.gain_doc) == set(cls.gain_names)
-        assert cls.thesis_step is None  # the thesis never ran them
-    assert ISTSMC.thesis_gains == STSMC.thesis_gains  # the discretisation is the difference
-    assert CTC.thesis_gains is None and ASTA.thesis_gains is None
+        assert get_preset("thesis").reported(name, "step") is None  # the thesis never ran them
+    thesis = get_preset("thesis")
+    assert thesis.gains("istsmc") == thesis.gains("stsmc")  # the discretisation is the difference
+    assert thesis.gains("ctc") is None and thesis.gains("asta") is None
 
 
 # -- torques by hand -----------------------------------------------------------------------

@@ -18,6 +18,7 @@ from arm3dof import load_robot, load_scenario, run_experiment
 from arm3dof.controllers import CONTROLLERS, get_controller
 from arm3dof.controllers.gains import resolve_gains, tuning_bounds
 from arm3dof.exceptions import ConfigError, UnknownName
+from arm3dof.presets import get_preset
 from arm3dof.robots import available_robots, bundled_urdf_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -172,8 +173,8 @@ def test_every_law_has_defaults_and_bounds_on_any_arm(name):
     assert np.all(lo < hi)
     arm = load_robot("arm3dof")
     lo, hi = tuning_bounds(cls, arm)
-    if cls.thesis_bounds is not None:
-        np.testing.assert_array_equal(lo, cls.thesis_bounds[0])
+    if (published := get_preset("thesis").bounds(cls.name)) is not None:
+        np.testing.assert_array_equal(lo, published[0])
     assert lo.size == cls.vector_size(3, per_joint=False)
 
 

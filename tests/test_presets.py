@@ -64,29 +64,22 @@ def _thesis_controllers() -> dict[str, type]:
     return {n: c for n, c in CONTROLLERS.items() if getattr(c, "thesis_gains", None) is not None}
 
 
-# -- the thesis's preset: the same numbers as the class attributes ------------------------
-def test_thesis_preset_has_the_class_attributes_values():
-    """Every value of thesis/preset.toml equals the law's class attribute it replaces
-    (gains, PSO bounds, shared vector, step figures, PSO iterations and cost weight)."""
-    laws = _thesis_controllers()
-    if not laws:
-        pytest.skip("the controllers no longer carry thesis_gains (the preset is the source)")
-    assert set(PRESET.controllers) == set(laws) == {"pid", "smc", "stsmc", "istsmc"}
-    for name, cls in laws.items():
-        c = PRESET.controllers[name]
-        want = {k: (list(v) if isinstance(v, list | tuple) else v)
-                for k, v in cls.thesis_gains.items()}
-        assert PRESET.gains(name) == want, name
-        assert c.bounds == tuple(tuple(b) for b in cls.thesis_bounds), name
+# -- the thesis's preset against the laws it names -----------------------------------------
+def test_thesis_preset_fits_the_laws_it_names():
+    """Every controller of thesis/preset.toml is registered, its gains are the law's gain
+    names, its bounds fit the law's thesis-arm vector, and its shared flag is the law's."""
+    from arm3dof.controllers import CONTROLLERS
+
+    assert set(PRESET.controllers) == {"pid", "smc", "stsmc", "istsmc"}
+    for name, c in PRESET.controllers.items():
+        cls = CONTROLLERS[name]
+        assert set(PRESET.gains(name) or {}) == set(cls.gain_names), name
+        lower, upper = c.bounds  # type: ignore[misc]
+        assert len(lower) == len(upper) == cls.vector_size(3, per_joint=False), name
         assert c.shared is cls.shared_vector, name
-        if cls.thesis_step is None:
-            assert c.reported == {} and c.pso == {}, name
-            continue
-        rows = [list(r) for r in zip(*(c.reported["step"][k] for k in STEP_KEYS),
-                                     strict=True)]
-        assert rows == [list(r) for r in cls.thesis_step], name
-        assert c.pso["iterations"] == cls.iterations and c.pso["cost_weight"] == cls.cost_weight
-        assert c.pso["swarm"] == 50
+        if c.pso:
+            assert c.pso["iterations"] == cls.iterations, name
+            assert c.pso["cost_weight"] == cls.cost_weight, name
 
 
 def test_thesis_preset_file_and_registry_agree():

@@ -13,6 +13,7 @@ from arm3dof.robots import (
     bundled_urdf_dir,
     load_robot,
 )
+from arm3dof.thesis.arm import is_thesis_arm
 
 LINK = (
     '<link name="{0}"><inertial><mass value="1"/>'
@@ -49,7 +50,7 @@ def test_bundled_robots(name):
     assert (robot.nq, robot.nv) == (3, 3)
     assert robot.joint_names == ["joint1", "joint2", "joint3"]
     assert robot.tool_frame == "tool"
-    assert robot.is_thesis_arm()
+    assert is_thesis_arm(robot)
     assert robot.urdf_path == bundled_urdf_dir() / BUNDLED_ROBOTS[name]
     np.testing.assert_array_equal(robot.lower, [-20.0] * 3)
     np.testing.assert_array_equal(robot.upper, [20.0] * 3)
@@ -77,7 +78,7 @@ def test_example_robot_data_names(name, n_joints, tool):
     assert robot.name == name
     assert robot.nv == n_joints == len(robot.joint_names)
     assert robot.tool_frame == tool
-    assert not robot.is_thesis_arm()
+    assert not is_thesis_arm(robot)
     if name == "panda":
         assert robot.locked_joints == ("panda_finger_joint1", "panda_finger_joint2")
         assert not any("finger" in j for j in robot.joint_names)
@@ -142,7 +143,7 @@ def test_copy_of_a_thesis_arm_is_the_thesis_arm(tmp_path, name):
     text = (bundled_urdf_dir() / BUNDLED_ROBOTS[name]).read_text()
     robot = load_robot(urdf=write(tmp_path, text, "my_arm.urdf"))
     assert robot.name == "my_arm"
-    assert robot.is_thesis_arm()
+    assert is_thesis_arm(robot)
 
 
 @pytest.mark.parametrize(("old", "new"), [
@@ -154,12 +155,12 @@ def test_modified_copy_of_the_thesis_arm_is_not(tmp_path, old, new):
     text = (bundled_urdf_dir() / "arm3dof.urdf").read_text()
     assert old in text
     text = text.replace(old, new, 1)
-    assert not load_robot(urdf=write(tmp_path, text, "arm3dof.urdf")).is_thesis_arm()
+    assert not is_thesis_arm(load_robot(urdf=write(tmp_path, text, "arm3dof.urdf")))
 
 
 def test_ur5_and_a_reduced_thesis_arm_are_not_the_thesis_arm():
-    assert not load_robot("ur5").is_thesis_arm()
-    assert not load_robot("arm3dof", lock_joints=["joint3"]).is_thesis_arm()
+    assert not is_thesis_arm(load_robot("ur5"))
+    assert not is_thesis_arm(load_robot("arm3dof", lock_joints=["joint3"]))
 
 
 def test_user_urdf_with_revolute_and_continuous_joints(tmp_path):

@@ -13,6 +13,7 @@ from ..controllers import CONTROLLERS, get_controller
 from ..controllers.gains import gains_origin
 from ..outputs.atomic import atomic_write_json
 from ..outputs.rundir import Staging, choose_out_dir
+from ..presets import preset_for
 from ..studies.certify import Certificate, CertificatePlan, Verdict, plan_certificate
 from .common import (
     add_controller_options,
@@ -86,9 +87,11 @@ def cmd_certify(args: argparse.Namespace) -> int:
           f"{scenario.name}: {plan.runs} runs …", file=sys.stderr, flush=True)
     cert = plan.run()
     others = {}
-    if cls.thesis_gains is not None and robot.is_thesis_arm() and args.gains is not None:
-        others["the thesis's gains"] = {k: list(map(float, v if isinstance(v, list) else [v]))
-                                        for k, v in cls.thesis_gains.items()}
+    preset = preset_for(robot)
+    published = None if preset is None else preset.gains(cls.name)
+    if published is not None and args.gains is not None:
+        others[f"the {preset.label}'s gains"] = {  # type: ignore[union-attr]
+            k: list(map(float, v if isinstance(v, list) else [v])) for k, v in published.items()}
     with Staging(out) as stage:
         files = [atomic_write_json(stage.dir / "certificate.json", cert.as_dict()).name,
                  atomic_write_json(stage.dir / "manifest.json",

@@ -13,7 +13,7 @@ polarisation, see :mod:`arm3dof.model.dynamics`) when the reference moves.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
@@ -87,10 +87,6 @@ class Controller(ABC):
     #: the torque weight ``w`` of the cost J (4.25), and PSO iterations of a tuning run
     cost_weight: ClassVar[float] = 0.05
     iterations: ClassVar[int] = 40
-    #: the thesis's tuned gains, PSO bounds and step figures for its arm, or None
-    thesis_gains: ClassVar[Mapping[str, GainArray] | None] = None
-    thesis_bounds: ClassVar[tuple[Sequence[float], Sequence[float]] | None] = None
-    thesis_step: ClassVar[tuple[tuple[float, float, float, float], ...] | None] = None
     #: a fixed plot colour, or None (one is handed out); where it was loaded from
     color: ClassVar[str | None] = None
     source: ClassVar[str] = ""

@@ -1,7 +1,8 @@
-"""Which gains a controller runs with: the thesis's presets, a gains file, or defaults.
+"""Which gains a controller runs with: a preset's, a gains file, or defaults.
 
 :func:`resolve_gains` is the one place that decides. With no gains given, a controller uses
-the thesis's preset (``thesis_gains`` of its class) on the thesis arm and otherwise its
+the gains of the arm's preset (:func:`arm3dof.presets.preset_for`: the thesis's on the
+thesis arm) where the preset has them for the law, and otherwise its
 :meth:`~arm3dof.controllers.base.Controller.default_gains` for the arm, derived from a
 :class:`~arm3dof.controllers.base.Design` (:func:`design_for`): the *effective* inertia of
 each joint at the start configuration, ``d_j = 1 / (M⁻¹(q0))_jj`` [kg·m²] (the inertia the
@@ -18,7 +19,7 @@ about 120) that leaves a slowest decay rate of about 0.6 1/s at h = 0.01 s. A la
 when its defaults may not settle an arm (an optional class method ``default_caveat``);
 :func:`default_gains` logs that as a warning pointing to ``arm3dof tune``.
 
-PSO bounds (:func:`tuning_bounds`) are the thesis's on its arm and otherwise
+PSO bounds (:func:`tuning_bounds`) are the preset's on its arm and otherwise
 ``bound_factors ×`` the defaults (``[0.2, 5]`` for the built-ins; the upper part of that box
 is beyond the stability limit for the derivative-like gains of PID and SMC on strongly
 coupled arms, where its particles diverge and cost infinity).
@@ -44,6 +45,7 @@ import numpy as np
 
 from ..exceptions import Arm3dofError, ConfigError, InvalidGains
 from ..model.dynamics import Dynamics
+from ..presets import BUILTIN_PRESETS, available_presets, get_preset, preset_for
 from ..robots.robot import Robot
 from ..tomlfile import read_toml
 from .base import Controller, Design
@@ -166,17 +168,20 @@ def tuning_bounds(controller: str | type[Controller], robot: Robot,
                   h: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     """PSO bounds (lower, upper) of ``controller``'s gain vector on ``robot``.
 
-    The thesis's (``thesis_bounds``) on the thesis arm with the thesis's vector layout;
-    otherwise ``bound_factors ×`` the default gains at ``q0`` (default: the neutral pose).
-    ``per_joint`` (default: on any arm but the thesis's) gives every joint its own gains.
+    The arm's preset's (:meth:`arm3dof.presets.Preset.bounds`) with the preset's vector
+    layout; otherwise ``bound_factors ×`` the default gains at ``q0`` (default: the neutral
+    pose). ``per_joint`` (default: on any arm without a preset) gives every joint its own
+    gains.
     """
     cls = _cls(controller)
+    preset = preset_for(robot)
     if per_joint is None:
-        per_joint = not robot.is_thesis_arm()
+        per_joint = preset is None
     if q0 is None:
         q0 = robot.neutral()
-    if cls.thesis_bounds is not None and robot.is_thesis_arm() and not per_joint:
-        lower, upper = (np.asarray(b, dtype=float) for b in cls.thesis_bounds)
+    bounds = None if preset is None or per_joint else preset.bounds(cls.name)
+    if bounds is not None:
+        lower, upper = (np.asarray(b, dtype=float) for b in bounds)
         return lower, upper
     return cls.default_bounds(design_for(robot, q0, h=h), per_joint)
 
@@ -186,23 +191,28 @@ def _cls(controller: str | type[Controller]) -> type[Controller]:
 
 
 def load_gains(spec: str | Path | None, controller: str | type[Controller]) -> dict[str, Any]:
-    """The gain table of ``controller`` from a preset (``"thesis"``, also None) or a gains
-    TOML file.
+    """The gain table of ``controller`` from a preset (a name of
+    :func:`arm3dof.presets.available_presets` such as ``"thesis"``; None: the first built-in)
+    or a gains TOML file.
 
     Raises:
-        ConfigError: not a preset and not a file, no table for the controller, or no thesis
-            preset for it.
+        ConfigError: not a preset and not a file, no table for the controller, or no gains
+            for it in the preset.
     """
     cls = _cls(controller)
-    if spec is None or str(spec) == "thesis":
-        if cls.thesis_gains is None:
-            raise ConfigError(f"{cls.name} has no thesis preset (the thesis tuned "
-                              "PID, SMC and STSMC); pass --gains FILE or use its defaults")
-        return dict(cls.thesis_gains)
+    if spec is None or _is_preset(spec):
+        preset = get_preset(str(spec) if spec is not None else next(iter(BUILTIN_PRESETS)))
+        table = preset.gains(cls.name)
+        if table is None:
+            has = [n for n in preset.controllers if preset.gains(n) is not None]
+            raise ConfigError(f"{cls.name} has no {preset.label} preset (the {preset.label} "
+                              f"has gains for {', '.join(has)}); pass --gains FILE or use "
+                              "its defaults")
+        return table
     path = Path(spec)
     if not path.exists():
-        raise ConfigError(f"gains: {str(spec)!r} is neither a preset (thesis) nor an "
-                          "existing file")
+        raise ConfigError(f"gains: {str(spec)!r} is neither a preset "
+                          f"({', '.join(available_presets())}) nor an existing file")
     data = read_toml(path)
     known = {*CONTROLLERS, cls.name}
     unknown = sorted(k for k in data if k not in known or not isinstance(data[k], dict))
@@ -240,9 +250,15 @@ def _source_path(spec: str | Path) -> Path:
             raise ConfigError(f"gains: {spec} is a directory without gains.toml (expected a "
                               "gains file or the directory of `arm3dof tune`)")
     elif not path.exists():
-        raise ConfigError(f"gains: {str(spec)!r} is neither a preset (thesis) nor an "
-                          "existing file or tune directory")
+        raise ConfigError(f"gains: {str(spec)!r} is neither a preset "
+                          f"({', '.join(available_presets())}) nor an existing file or tune "
+                          "directory")
     return path
+
+
+def _is_preset(spec: str | Path) -> bool:
+    """Whether a gains source names a registered preset (not a file)."""
+    return isinstance(spec, str) and spec in available_presets()
 
 
 def _pick(cls: type[Controller], robot: Robot, gains: GainsSpec) -> tuple[Any, str]:
@@ -254,20 +270,22 @@ def _pick(cls: type[Controller], robot: Robot, gains: GainsSpec) -> tuple[Any, s
     if gains is None:
         return None, ""
     specs = [gains] if isinstance(gains, str | Path) else list(gains)
-    if any(str(x) == "thesis" for x in specs) and not robot.is_thesis_arm():
-        raise ConfigError(
-            f"the thesis's gains are tuned for the 3-DOF thesis arm, not {robot.name!r}; "
-            "pass --gains FILE (e.g. from `arm3dof tune`)")
+    for spec in specs:
+        if _is_preset(spec) and not (preset := get_preset(str(spec))).matches(robot):
+            raise ConfigError(
+                f"the {preset.label}'s gains are tuned for the {preset.label}'s arm, not "
+                f"{robot.name!r}; pass --gains FILE (e.g. from `arm3dof tune`)")
     if isinstance(gains, str | Path):
-        if str(gains) == "thesis":
-            return load_gains("thesis", cls), "the thesis's preset"
+        if _is_preset(gains):
+            return load_gains(gains, cls), f"the {get_preset(str(gains)).label}'s preset"
         return load_gains(_source_path(gains), cls), str(gains)
     looked = []
     for spec in gains:  # several sources: the first with a table for this law
-        if str(spec) == "thesis":
-            if cls.thesis_gains is not None:
-                return dict(cls.thesis_gains), "the thesis's preset"
-            looked.append("thesis")
+        if _is_preset(spec):
+            preset = get_preset(str(spec))
+            if (table := preset.gains(cls.name)) is not None:
+                return table, f"the {preset.label}'s preset"
+            looked.append(str(spec))
             continue
         path = _source_path(spec)
         if cls.name in read_toml(path):
@@ -289,20 +307,20 @@ def resolve_gains(
         gains: a mapping controller name -> gains; a preset name (``"thesis"``), a gains
             TOML path or a tune directory (its ``gains.toml``), which must have a table for
             the controller; a sequence of those, of which the first with a table for the
-            controller is used (none: its default, as for None); or None: the thesis's
-            preset on the thesis arm when the controller has one, else its defaults for the
+            controller is used (none: its default, as for None); or None: the arm's
+            preset's gains when it has them for the controller, else its defaults for the
             arm (:func:`default_gains` at ``q0``, period ``h``).
 
     Raises:
-        ConfigError: no gains for this controller, or the thesis's preset on another arm.
+        ConfigError: no gains for this controller, or a preset's gains on another arm.
         InvalidGains: a gain that is not a number.
     """
     cls = _cls(controller)
     table, _ = _pick(cls, robot, gains)
     if table is None:
-        if cls.thesis_gains is not None and robot.is_thesis_arm():
-            table = cls.thesis_gains
-        else:
+        preset = preset_for(robot)
+        table = None if preset is None else preset.gains(cls.name)
+        if table is None:
             table = default_gains(cls, robot, q0, h=h)
     if not isinstance(table, Mapping):
         raise InvalidGains(f"{cls.name}: the gains must be a table of name = value(s)")
@@ -331,7 +349,9 @@ def gains_origin(controller: str | type[Controller], robot: Robot, gains: GainsS
     table, origin = _pick(cls, robot, gains)
     if table is not None:
         return origin
-    default = ("the thesis's preset" if cls.thesis_gains is not None and robot.is_thesis_arm()
+    preset = preset_for(robot)
+    default = (f"the {preset.label}'s preset"
+               if preset is not None and preset.gains(cls.name) is not None
                else "defaults from the mass matrix")
     return default + origin
 

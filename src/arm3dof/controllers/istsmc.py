@@ -124,8 +124,6 @@ class ISTSMC(Controller):
     cost_weight = STSMC.cost_weight
     iterations = STSMC.iterations
     color = "#17becf"  # cyan
-    thesis_gains = STSMC.thesis_gains
-    thesis_bounds = STSMC.thesis_bounds
 
     @classmethod
     def default_gains(cls, design: Design) -> dict[str, np.ndarray]:

@@ -40,10 +40,6 @@ class PID(Controller):
     cost_weight = 0.1
     iterations = 20
     color = "#1f77b4"  # blue
-    thesis_gains = {"kp": 21.2747, "ki": 0.1, "kd": 4.2631}
-    thesis_bounds = ((0.1, 0.1, 0.1), (30.0, 20.0, 20.0))
-    thesis_step = ((0.2260, 0.3543, 0.1285, 0.0), (0.3891, 3.2329, 29.0607, 3.3491),
-                   (0.3602, 1.2746, 1.9405, 0.0))
 
     @classmethod
     def default_gains(cls, design: Design) -> dict[str, np.ndarray]:

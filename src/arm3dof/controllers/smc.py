@@ -41,11 +41,6 @@ class SMC(Controller):
     options = frozenset({"law", "switching", "eps", "torque_limit", "anti_windup"})
     default_eps = 0.9
     color = "#ff7f0e"  # orange
-    thesis_gains = {"eta": [2.0011, 15.4403, 17.4387], "k": [2.5131, 16.8960, 1.9549],
-                    "c": [7.0617, 5.5, 10.9145]}
-    thesis_bounds = ((0.0,) * 9, (20.0, 20.0, 20.0, 50.0, 50.0, 50.0, 20.0, 20.0, 20.0))
-    thesis_step = ((0.1101, 0.2071, 0.0182, 0.0), (0.2675, 0.5316, 0.0, 0.3722),
-                   (0.2112, 0.4122, 0.0, 0.0))
 
     @classmethod
     def default_gains(cls, design: Design) -> dict[str, np.ndarray]:

@@ -52,14 +52,6 @@ class STSMC(Controller):
     options = frozenset({"law", "switching", "eps", "torque_limit", "anti_windup"})
     default_eps = 0.6
     color = "#2ca02c"  # green
-    thesis_gains = {"k1": [4.2638, 15.0, 18.7927], "k2": [0.10440, 0.1, 0.6321],
-                    "c": [5.5, 5.5021, 14.7123]}
-    thesis_bounds = ((0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0),
-                     (25.0, 25.0, 25.0, 50.0, 50.0, 50.0, 20.0, 20.0, 20.0))
-    # Table 5.4 prints the joint-2 undershoot as 3.7580 % while the text says 0.37580 %
-    # (erratum SPEC §7.5); the text's value is used.
-    thesis_step = ((0.1001, 0.2051, 0.2914, 0.0), (0.2967, 0.5095, 1.42, 0.3758),
-                   (0.1228, 0.2683, 0.1605, 0.0))
 
     @classmethod
     def default_gains(cls, design: Design) -> dict[str, np.ndarray]:

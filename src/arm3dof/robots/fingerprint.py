@@ -1,4 +1,4 @@
-"""The content fingerprint of a Pinocchio model, and whether a model is a thesis arm.
+"""The content fingerprint of a Pinocchio model: what makes two models the same arm.
 
 Two models share a fingerprint when their joints have the same parents, kinds, placements
 and axes, their bodies the same inertias (mass, lever, rotational inertia), and the models
@@ -10,14 +10,10 @@ bundled model's fingerprint, a copy with one mass changed has not.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pinocchio as pin
 
-from .catalog import BUNDLED_ROBOTS, bundled_urdf_dir
-
-__all__ = ["FINGERPRINT_DIGITS", "fingerprint_digest", "is_thesis_model", "model_fingerprint"]
+__all__ = ["FINGERPRINT_DIGITS", "fingerprint_digest", "model_fingerprint"]
 
 #: Significant digits kept of each number of a fingerprint.
 FINGERPRINT_DIGITS = 12
@@ -61,17 +57,6 @@ def model_fingerprint(model: pin.Model) -> Fingerprint:
     return (tuple(joints), _rounded(model.gravity.vector))
 
 
-@functools.cache
-def _thesis_fingerprints() -> frozenset[Fingerprint]:
-    """The fingerprints of the bundled thesis arms' models (computed once)."""
-    d = bundled_urdf_dir()
-    return frozenset(model_fingerprint(pin.buildModelFromUrdf(str(d / f)))
-                     for f in BUNDLED_ROBOTS.values())
-
-
-def is_thesis_model(model: pin.Model) -> bool:
-    """True when the model has the content of a bundled thesis arm's model."""
-    return model_fingerprint(model) in _thesis_fingerprints()
 
 
 def fingerprint_digest(model: pin.Model, *, limits: bool = False) -> str:

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .fingerprint import is_thesis_model
 from .visuals import Visual
 
 __all__ = ["Robot"]
@@ -107,16 +106,6 @@ class Robot:
                         continue
             out.setdefault(state.get("name", ""), q)
         return out
-
-    def is_thesis_arm(self) -> bool:
-        """True for a bundled thesis arm (unreduced), which has closed-form dynamics.
-
-        compat: remove when call sites switch to :func:`arm3dof.presets.preset_for` (or,
-        where the thesis's arm itself is meant, :func:`arm3dof.thesis.arm.is_thesis_arm`).
-        Decided by the model's content, not the file's path or name: a copy of a bundled
-        URDF anywhere counts, a modified copy does not (see :mod:`.fingerprint`).
-        """
-        return not self.locked_joints and is_thesis_model(self.model)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, joints={self.joint_names})"
