@@ -168,8 +168,12 @@ class Scenario:
         disturbance. A reference that leaves the
         joint limits gives a warning.
         """
-        if (self.robot == robot.name or preset_for(robot) is not None) and robot.nv == self.n:
-            return self  # written for this arm (the shipped ones: for the preset's arm)
+        preset = preset_for(robot)  # the shipped scenarios are written for the preset's arm
+        if (self.robot == robot.name or preset is not None) and robot.nv == self.n:
+            return self
+        if preset is not None:
+            raise ConfigError(f"scenario {self.name!r} is for {self.n} joints; the "
+                              f"{preset.label}'s arm {robot.name!r} has {robot.nv}")
         table = _keys(self.data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
         n = robot.nv
         start, start_label = _start_configuration(robot, table.get("start", "auto"))
