@@ -10,7 +10,7 @@ from arm3dof.controllers import get_controller
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.controllers.options import options_for
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.perturbations import Friction
+from arm3dof.model.perturbations import Friction
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate
 

@@ -23,12 +23,12 @@ from arm3dof.controllers.gains import resolve_gains
 from arm3dof.exceptions import ConfigError
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.model.perturbations import Friction
 from arm3dof.model.plant import FrictionRows, RunFriction
 from arm3dof.native.build import compiler
-from arm3dof.perturbations import Friction
 from arm3dof.scenarios import resolve_scenario
-from arm3dof.sensor import Sensor
 from arm3dof.simulate import make_problem, native_backend, simulate, simulate_cost
+from arm3dof.simulate.sensor import Sensor
 
 DURATION = 0.1
 

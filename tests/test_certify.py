@@ -17,7 +17,7 @@ from arm3dof.cli import main
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError
 from arm3dof.studies.certify import certify
-from arm3dof.supertwisting import (
+from arm3dof.theory.supertwisting import (
     half_turn_ratio,
     levant_setting,
     levant_sufficient,

@@ -41,7 +41,7 @@ from arm3dof.controllers.registry import register
 from arm3dof.exceptions import ConfigError, InvalidGains
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.studies.certify import certify, plan_certificate
-from arm3dof.supertwisting import CONDITIONS, levant_setting
+from arm3dof.theory.supertwisting import CONDITIONS, levant_setting
 
 ARM = load_robot("arm3dof")
 DYN = Dynamics(ARM)

@@ -23,9 +23,8 @@ from arm3dof.controllers import CONTROLLERS, get_controller
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.exceptions import ConfigError, Diverged, InvalidGains
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.perturbations import Friction
+from arm3dof.model.perturbations import Friction
 from arm3dof.presets import get_preset
-from arm3dof.references import Step
 from arm3dof.robots import bundled_urdf_dir, load_robot
 from arm3dof.scenarios import (
     Scenario,
@@ -35,7 +34,8 @@ from arm3dof.scenarios import (
 )
 from arm3dof.scenarios.scenario import _builtin_dir
 from arm3dof.simulate import simulate
-from arm3dof.tomlfile import read_toml
+from arm3dof.simulate.references import Step
+from arm3dof.util.tomlfile import read_toml
 
 THESIS_BOUNDS = {n: get_preset("thesis").bounds(n) for n in CONTROLLERS
                  if get_preset("thesis").bounds(n) is not None}

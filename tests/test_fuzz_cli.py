@@ -32,7 +32,7 @@ from arm3dof.exceptions import Arm3dofError, ConfigError
 from arm3dof.robots import bundled_urdf_dir, load_robot
 from arm3dof.scenarios import available_scenarios
 from arm3dof.scenarios.scenario import _builtin_dir
-from arm3dof.tomlfile import read_toml
+from arm3dof.util.tomlfile import read_toml
 
 #: ``ARM3DOF_FUZZ_EXAMPLES=3000 ARM3DOF_FUZZ_RANDOM=1 pytest tests/test_fuzz_cli.py`` runs
 #: a longer, not derandomised campaign (what found the bugs in docs/reliability.md)

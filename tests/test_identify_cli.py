@@ -9,8 +9,8 @@ import pytest
 from _identify import excite_run, rewrite, robot
 from _identify_cli import main
 from arm3dof.identify.excitation import DEFAULT_ACCELERATION
-from arm3dof.references import Fourier
 from arm3dof.scenarios import available_scenarios, load_scenario
+from arm3dof.simulate.references import Fourier
 
 
 def test_shipped_excite_scenario_stays_inside_the_limits():

@@ -23,8 +23,8 @@ from arm3dof.metrics import (
     step_info,
 )
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.result import SimResult
 from arm3dof.simulate import simulate
+from arm3dof.simulate.result import SimResult
 
 
 def first_order(tau: float, dt: float, duration: float) -> tuple[np.ndarray, np.ndarray]:

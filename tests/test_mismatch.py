@@ -22,7 +22,7 @@ from arm3dof.model.mismatch import (
     plant_friction,
     plant_model,
 )
-from arm3dof.perturbations import Disturbance, Friction, Noise, Pulse
+from arm3dof.model.perturbations import Disturbance, Friction, Noise, Pulse
 from arm3dof.robots import load_robot
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate

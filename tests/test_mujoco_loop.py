@@ -10,16 +10,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from arm3dof.actuator import Actuator
 from arm3dof.controllers import OpenLoop
 from arm3dof.exceptions import ConfigError, Diverged
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_friction, plant_model
-from arm3dof.perturbations import BatchDisturbance, Friction
+from arm3dof.model.perturbations import BatchDisturbance, Friction
 from arm3dof.robots import available_robots
-from arm3dof.sensor import Sensor
 from arm3dof.simulate import simulate
+from arm3dof.simulate.actuator import Actuator
+from arm3dof.simulate.sensor import Sensor
 
 pytest.importorskip("mujoco")
 

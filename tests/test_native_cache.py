@@ -29,9 +29,9 @@ from arm3dof.model.dynamics import Dynamics
 from arm3dof.native import build, loop
 from arm3dof.native import cache as store
 from arm3dof.native.build import compiler
-from arm3dof.result import SimResult
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate
+from arm3dof.simulate.result import SimResult
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler here")
 ROOT_ONLY = pytest.mark.skipif(os.geteuid() != 0, reason="needs root to chown to another user")

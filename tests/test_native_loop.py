@@ -39,13 +39,13 @@ from arm3dof.metrics import cost_j
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_model
+from arm3dof.model.perturbations import Friction
 from arm3dof.native import build, loop
 from arm3dof.native.build import compiler
-from arm3dof.perturbations import Friction
-from arm3dof.references import Step
-from arm3dof.result import SimResult
 from arm3dof.scenarios import ResolvedScenario, resolve_scenario
 from arm3dof.simulate import simulate, simulate_cost
+from arm3dof.simulate.references import Step
+from arm3dof.simulate.result import SimResult
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler here")
 

@@ -14,7 +14,7 @@ from arm3dof.exceptions import ConfigError
 from arm3dof.studies.objectives import StudyObjective
 from arm3dof.studies.pareto import _non_dominated, pareto_front
 from arm3dof.studies.tuning import plan_tuning, run_tuning
-from arm3dof.tomlfile import read_toml
+from arm3dof.util.tomlfile import read_toml
 
 
 def test_non_dominated_by_hand():

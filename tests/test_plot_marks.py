@@ -13,7 +13,7 @@ import pytest
 from matplotlib.collections import LineCollection, PathCollection, PolyCollection
 from matplotlib.patches import Rectangle
 
-from arm3dof.perturbations import Pulse
+from arm3dof.model.perturbations import Pulse
 from arm3dof.viz import plots
 from arm3dof.viz.plots.window import _nice_ceil, settle_end, transient_window
 from test_plots import make_result, three

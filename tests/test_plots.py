@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from arm3dof.result import SimResult
+from arm3dof.simulate.result import SimResult
 from arm3dof.viz import plots
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -11,9 +11,9 @@ import pytest
 
 from arm3dof import load_gains, load_robot
 from arm3dof.exceptions import ConfigError, InvalidGains, UnknownName
-from arm3dof.perturbations import Disturbance, Friction
-from arm3dof.references import Ramp, Setpoints, Sine
+from arm3dof.model.perturbations import Disturbance, Friction
 from arm3dof.scenarios import Scenario, available_scenarios, load_scenario
+from arm3dof.simulate.references import Ramp, Setpoints, Sine
 from arm3dof.studies.experiment import run_experiment
 
 SPEC_SCENARIOS = {"step", "setpoint", "disturbance", "sine", "ramp", "openloop"}

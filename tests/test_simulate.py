@@ -16,11 +16,11 @@ from arm3dof.controllers import OpenLoop
 from arm3dof.controllers.gains import tuning_bounds
 from arm3dof.exceptions import ConfigError, Diverged
 from arm3dof.model.dynamics import Dynamics
+from arm3dof.model.perturbations import Disturbance, Friction, Pulse
 from arm3dof.native.build import compiler
-from arm3dof.perturbations import Disturbance, Friction, Pulse
-from arm3dof.references import Step
-from arm3dof.result import SimResult
 from arm3dof.simulate import simulate, time_grid
+from arm3dof.simulate.references import Step
+from arm3dof.simulate.result import SimResult
 
 CLASSES = {"pid": PID, "smc": SMC, "stsmc": STSMC}
 THESIS_ARM = load_robot("arm3dof")

@@ -50,9 +50,7 @@ if TYPE_CHECKING:  # what the names below are, for type checkers; imported on fi
     from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info
     from .model.dynamics import Dynamics
     from .model.mismatch import PlantChange, plant_model
-    from .perturbations import Disturbance, Friction, Noise, Pulse
-    from .references import Ramp, Setpoints, Sine, Step
-    from .result import SimResult
+    from .model.perturbations import Disturbance, Friction, Noise, Pulse
     from .robots import Robot, available_robots, load_robot
     from .scenarios import (
         ResolvedScenario,
@@ -62,6 +60,8 @@ if TYPE_CHECKING:  # what the names below are, for type checkers; imported on fi
         resolve_scenario,
     )
     from .simulate import simulate
+    from .simulate.references import Ramp, Setpoints, Sine, Step
+    from .simulate.result import SimResult
     from .studies.experiment import Experiment, run_experiment
     from .studies.sweep import run_sweep
 
@@ -77,9 +77,9 @@ _LAZY_MODULES: dict[str, tuple[str, ...]] = {
     ".metrics": ("RunMetrics", "StepInfo", "cost_j", "run_metrics", "step_info"),
     ".model.dynamics": ("Dynamics",),
     ".model.mismatch": ("PlantChange", "plant_model"),
-    ".perturbations": ("Disturbance", "Friction", "Noise", "Pulse"),
-    ".references": ("Ramp", "Setpoints", "Sine", "Step"),
-    ".result": ("SimResult",),
+    ".model.perturbations": ("Disturbance", "Friction", "Noise", "Pulse"),
+    ".simulate.references": ("Ramp", "Setpoints", "Sine", "Step"),
+    ".simulate.result": ("SimResult",),
     ".robots": ("Robot", "available_robots", "load_robot"),
     ".scenarios": (
         "ResolvedScenario", "Scenario", "available_scenarios", "load_scenario",

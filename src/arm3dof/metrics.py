@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .oscillation import Oscillation, oscillation
-from .result import SimResult
+from .simulate.result import SimResult
 
 __all__ = [
     "RunMetrics",

@@ -39,8 +39,8 @@ COMMANDS: tuple[tuple[str, str, dict[str, str]], ...] = (
     ("sweep", "add_parser", {
         "sweep": "Monte-Carlo robustness sweep: uncertain plants, every controller"}),
     ("identify", "add_parser", {
-        "excite": "write an excitation scenario for identification",
-        "identify": "identify the arm's dynamic model from a run or a recorded CSV"}),
+        "identify": "identify the arm's dynamic model from a run or a recorded CSV",
+        "excite": "write an excitation scenario for identification"}),
     ("report", "add_parser", {"report": "write report.html for a run directory"}),
     ("robots", "add_parsers", {
         "robots": "list the robots --robot accepts",

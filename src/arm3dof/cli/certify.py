@@ -38,7 +38,7 @@ def _cell(v: Verdict) -> str:
 def certificate_table(cert: Certificate) -> str:
     """The per-joint verdicts as plain text: ``in, +m %`` (the gains tolerate a bound m %
     larger than L) or ``out, ×f`` (L is f times what the gains tolerate)."""
-    from ..supertwisting import CONDITIONS
+    from ..theory.supertwisting import CONDITIONS
 
     short = {c.key: c.short for c in CONDITIONS} | {"reaching": "reaching b η > |φ|"}
     names = list(cert.joints[0].gains)

@@ -292,6 +292,6 @@ class Controller(ABC):
         """The law's describing function at ``joint``: the first-harmonic gain from
         ``s = A sin ωt`` (``amplitude`` [rad/s], ``omega`` [rad/s]) to ``−u`` about the
         feed-forward [N·m/(rad/s)], from the terms its :attr:`theory` declares (None: none),
-        for the limit-cycle prediction of :mod:`arm3dof.describing`."""
+        for the limit-cycle prediction of :mod:`arm3dof.theory.describing`."""
         return self.theory.harmonic(self.gains, joint, amplitude, omega, self.switching_df)
 

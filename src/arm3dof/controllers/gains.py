@@ -47,7 +47,7 @@ from ..exceptions import Arm3dofError, ConfigError, InvalidGains
 from ..model.dynamics import Dynamics
 from ..presets import BUILTIN_PRESETS, available_presets, get_preset, preset_for
 from ..robots.robot import Robot
-from ..tomlfile import read_toml
+from ..util.tomlfile import read_toml
 from .base import Controller, Design
 from .plugin import PluginError, plugin_where
 from .registry import CONTROLLERS, get_controller

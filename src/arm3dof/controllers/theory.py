@@ -2,7 +2,7 @@
 stability conditions check, and the terms of its describing function.
 
 ``arm3dof certify`` (:mod:`arm3dof.studies.certify`) and the limit-cycle prediction
-(:mod:`arm3dof.describing`) read a law's :class:`Theory`, never its gain names, so a plug-in
+(:mod:`arm3dof.theory.describing`) read a law's :class:`Theory`, never its gain names, so a plug-in
 that declares one is certified and predicted like the built-ins::
 
     theory = Theory(surface="lam", twisting=("r1", "r2"),
@@ -41,7 +41,7 @@ class Theory:
         surface: the gain that is the slope ``c`` of the sliding variable ``s = c∘e + ė``
             [1/s], or None (no sliding surface: PID, CTC).
         twisting: the super-twisting pair ``(k1, k2)`` (on ``|s|^½ sw(s)`` and integrated),
-            checked against the super-twisting conditions (:mod:`arm3dof.supertwisting`).
+            checked against the super-twisting conditions (:mod:`arm3dof.theory.supertwisting`).
         reaching: the switching gain ``η`` whose reaching condition ``b η > |φ|`` is checked.
         describing: the describing function ``N(A, ω)`` from ``s`` to ``−u`` as
             ``(gain, term)`` pairs (:data:`DESCRIBING_TERMS`), summed; empty: none.
@@ -116,8 +116,8 @@ def switching_df(switch: Callable[..., Any], kind: str, eps: float, amplitude: f
                  root: bool = False) -> float:
     """The describing function of the switching function ``switch(s, kind, eps)`` (or,
     with ``root``, of ``|s|^½ sw(s)``) at ``amplitude`` [rad/s]
-    (:func:`arm3dof.describing.static_df`); cached."""
-    from ..describing import static_df
+    (:func:`arm3dof.theory.describing.static_df`); cached."""
+    from ..theory.describing import static_df
 
     def f(x: np.ndarray) -> np.ndarray:
         sw = switch(x, kind, eps)

@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigError
-from ..references import Fourier
 from ..robots.robot import Robot
+from ..simulate.references import Fourier
 from .regressor import base_parameters, stacked_regressor
 
 __all__ = ["DEFAULT_ACCELERATION", "MAX_EXCURSION", "Excitation", "design_excitation",
@@ -47,7 +47,7 @@ SAMPLES = 120
 
 @dataclass(frozen=True)
 class Excitation:
-    """An optimised excitation: ``reference`` (a :class:`~arm3dof.references.Fourier`),
+    """An optimised excitation: ``reference`` (a :class:`~arm3dof.simulate.references.Fourier`),
     ``condition`` (condition number of the column-scaled base regressor over one period)."""
 
     reference: Fourier

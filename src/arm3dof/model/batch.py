@@ -26,9 +26,9 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..arrays import as_real
 from ..exceptions import ConfigError
-from ..perturbations import Friction, subtract_friction
+from ..util.arrays import as_real
+from .perturbations import Friction, subtract_friction
 from .plant import FrictionRows
 
 __all__ = ["MAX_PLANTS", "PlantBatch", "check_plants", "stack_models"]

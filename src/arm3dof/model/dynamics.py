@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..arrays import check_out, state_rows
 from ..exceptions import ConfigError
 from ..robots import Robot
+from ..util.arrays import check_out, state_rows
 
 __all__ = ["MAX_THREADS", "Dynamics"]
 

@@ -30,8 +30,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ConfigError
-from ..perturbations import Friction
 from ..robots import Robot
+from .perturbations import Friction
 
 __all__ = [
     "PLANT_KEYS",

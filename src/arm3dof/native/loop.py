@@ -197,7 +197,7 @@ def attempt(
         tau_d: the held disturbance torques (T, n) [N·m], or None.
         q0, v0: the initial state, each (B, n).
         substeps: RK4 steps per control period.
-        friction: the plant's :class:`~arm3dof.perturbations.Friction` or None (a
+        friction: the plant's :class:`~arm3dof.model.perturbations.Friction` or None (a
             ``PlantBatch`` carries its own).
         max_speed: the divergence bound [rad/s]. wrap: (n,) bool, wrapped joints, or None.
         backend: ``"auto"`` or ``"native"`` (which raises instead of returning None).

@@ -82,7 +82,7 @@ def controller_record(cls: type[Controller], gains: Mapping[str, Any],
     figures published for the law (``reported``: :meth:`arm3dof.presets.Preset.reported`,
     None if there are none), when its run diverged [s] (None: it did not), and the backend
     that ran it (``"native"`` or ``"numpy"``, with why when it is not what was asked:
-    :attr:`arm3dof.result.SimResult.backend_note`).
+    :attr:`arm3dof.simulate.result.SimResult.backend_note`).
 
     compat: remove the default when call sites switch — without ``reported`` the entry has
     no such key and :func:`build_manifest` fills it from the robot's preset.

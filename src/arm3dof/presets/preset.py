@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..exceptions import ConfigError
-from ..tomlfile import read_toml
+from ..util.tomlfile import read_toml
 
 if TYPE_CHECKING:
     from ..robots.robot import Robot

@@ -20,14 +20,14 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..actuator import Actuator
 from ..exceptions import ConfigError
 from ..model.mismatch import PlantChange, parse_plant_table, plant_friction, plant_model
-from ..perturbations import Friction
+from ..model.perturbations import Friction
 from ..presets import Preset, preset_for
-from ..references import Ramp, Setpoints, Sine
 from ..robots.robot import Robot
-from ..sensor import Sensor
+from ..simulate.actuator import Actuator
+from ..simulate.references import Ramp, Setpoints, Sine
+from ..simulate.sensor import Sensor
 from .scenario import Scenario
 
 __all__ = ["ResolvedScenario", "resolve_scenario"]

@@ -15,14 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from ..actuator import Actuator
 from ..exceptions import Arm3dofError, ConfigError, UnknownName
-from ..perturbations import Disturbance, Friction, Noise, Pulse
+from ..model.perturbations import Disturbance, Friction, Noise, Pulse
 from ..presets import preset_for
-from ..references import Fourier, Ramp, Reference, Setpoints, Sine, Step
 from ..robots.robot import Robot
-from ..sensor import Sensor
-from ..tomlfile import read_toml
+from ..simulate.actuator import Actuator
+from ..simulate.references import Fourier, Ramp, Reference, Setpoints, Sine, Step
+from ..simulate.sensor import Sensor
+from ..util.tomlfile import read_toml
 from .catalog import available_scenarios, builtin_dir
 
 log = logging.getLogger(__name__)

@@ -30,14 +30,11 @@ from typing import Literal
 
 import numpy as np
 
-from ..actuator import Actuator
 from ..controllers.base import Controller
+from ..model.perturbations import Disturbance, Friction
 from ..model.plant import Plant
-from ..perturbations import Disturbance, Friction
-from ..references import Reference
-from ..result import SimResult
-from ..sensor import Sensor
 from . import native_backend, numpy_backend
+from .actuator import Actuator
 from .problem import (
     MAX_PLANT_STEPS,
     MAX_RECORDED,
@@ -49,6 +46,9 @@ from .problem import (
     make_problem,
     time_grid,
 )
+from .references import Reference
+from .result import SimResult
+from .sensor import Sensor
 
 __all__ = [
     "MAX_PLANT_STEPS",
@@ -117,9 +117,9 @@ def simulate(
         scenario: a name recorded in the result.
         joint_names: recorded in the result.
         actuator: a lag and rate limit between the controller's torque and the joint
-            (:mod:`arm3dof.actuator`; evaluated exactly at every RK4 stage; the NumPy plant
+            (:mod:`arm3dof.simulate.actuator`; evaluated exactly at every RK4 stage; the NumPy plant
             step); its torque starts at the first command. None: the joint gets ``u``.
-        sensor: what the controller measures (:mod:`arm3dof.sensor`: quantisation, noise,
+        sensor: what the controller measures (:mod:`arm3dof.simulate.sensor`: quantisation, noise,
             velocity estimate). None: the true state.
         threads: threads of the native loop (None: the cores this process may use, never
             more than the runs).

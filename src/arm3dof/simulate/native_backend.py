@@ -2,7 +2,7 @@
 
 :func:`run` hands the problem to :func:`arm3dof.native.loop.attempt` (the law and the RK4
 plant step compiled together, :mod:`arm3dof.native`) and turns its output into the same
-:class:`~arm3dof.result.SimResult` (or costs) the NumPy backend gives. When the loop cannot
+:class:`~arm3dof.simulate.result.SimResult` (or costs) the NumPy backend gives. When the loop cannot
 take the problem it says why; :func:`run` returns that reason for the result's
 ``backend_note``, and logs one warning line (once per process and reason) when the reason
 is the law, the plant or the build rather than a choice (``backend="numpy"``,
@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ..result import SimResult
 from .problem import Problem, raise_diverged, result_of
+from .result import SimResult
 
 __all__ = ["run", "run_cost"]
 

@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
+from ..model.perturbations import subtract_friction
 from ..model.plant import AbaKernel
-from ..perturbations import subtract_friction
-from ..result import SimResult
 from .problem import Problem, raise_diverged, result_of
+from .result import SimResult
 
 __all__ = ["run"]
 

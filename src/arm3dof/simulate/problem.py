@@ -14,15 +14,15 @@ from typing import NoReturn
 
 import numpy as np
 
-from ..actuator import Actuator
-from ..arrays import as_real
 from ..controllers.base import Controller
 from ..exceptions import ConfigError, Diverged
+from ..model.perturbations import Disturbance, Friction
 from ..model.plant import Plant
-from ..perturbations import Disturbance, Friction
-from ..references import Reference
-from ..result import SimResult
-from ..sensor import Sensor
+from ..util.arrays import as_real
+from .actuator import Actuator
+from .references import Reference
+from .result import SimResult
+from .sensor import Sensor
 
 __all__ = [
     "BACKENDS",

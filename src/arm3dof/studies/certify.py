@@ -9,7 +9,7 @@ where ``v`` is the law's own torque (the super-twisting or switching term), ``b_
 input gain through the plant's inverse inertia, and ``φ_j`` everything else: the coupling
 with the other joints, friction, disturbances, the mismatch between the plant and the
 controller's model, the reference. A super-twisting law ``v = −k1|s|^½ sgn s − ∫k2 sgn s``
-then is the algorithm of :mod:`arm3dof.supertwisting` with ``κ1 = b k1``, ``κ2 = b k2`` and
+then is the algorithm of :mod:`arm3dof.theory.supertwisting` with ``κ1 = b k1``, ``κ2 = b k2`` and
 the perturbation ``ρ = φ``; the conditions need a bound ``L >= |ρ̇|``.
 
 **How L is estimated (empirically).** The scenario is simulated with the gains on the
@@ -51,12 +51,12 @@ from ..exceptions import ConfigError
 from ..model.batch import PlantBatch
 from ..model.dynamics import Dynamics
 from ..model.mismatch import PlantChange
-from ..perturbations import subtract_friction
-from ..result import SimResult
+from ..model.perturbations import subtract_friction
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate
-from ..supertwisting import CONDITIONS
+from ..simulate.result import SimResult
+from ..theory.supertwisting import CONDITIONS
 
 __all__ = ["Certificate", "CertificatePlan", "JointCertificate", "Verdict", "certify",
            "perturbation", "plan_certificate"]

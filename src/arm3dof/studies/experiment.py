@@ -25,7 +25,6 @@ from ..controllers import Controller, OpenLoop, get_controller
 from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
 from ..controllers.plugin import plugin_probe
-from ..describing import LimitCycle, predict
 from ..exceptions import ConfigError
 from ..metrics import RunMetrics, run_metrics
 from ..model.dynamics import Dynamics
@@ -33,10 +32,11 @@ from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_json, write_csv
 from ..outputs.manifest import build_manifest, controller_record
 from ..outputs.rundir import Staging
-from ..result import SimResult
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate
+from ..simulate.result import SimResult
+from ..theory.describing import LimitCycle, predict
 
 __all__ = ["Experiment", "run_experiment", "scene_title", "scene_tracks", "write_run"]
 
@@ -55,7 +55,7 @@ class Experiment:
         controllers: each controller's class (its spec: label, options, thesis figures).
         options: the options of the run (law, switching, eps, torque_limit, threads, ...).
         limit_cycles: with an actuator lag, the describing-function prediction of each
-            sliding-mode law's limit cycle per joint (:mod:`arm3dof.describing`).
+            sliding-mode law's limit cycle per joint (:mod:`arm3dof.theory.describing`).
     """
 
     setup: ResolvedScenario

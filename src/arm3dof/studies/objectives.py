@@ -27,7 +27,7 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..metrics import chattering, cost_j
-from ..supertwisting import half_turn_ratio
+from ..theory.supertwisting import half_turn_ratio
 from .certify import perturbation
 from .pso import Objective, SwarmRun
 

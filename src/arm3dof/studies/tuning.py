@@ -39,7 +39,7 @@ from ..presets import preset_for
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import control_steps
-from ..tomlfile import read_toml
+from ..util.tomlfile import read_toml
 from .budget import MAX_EVALUATIONS, MAX_WORK, check_work
 from .experiment import Experiment, run_experiment
 from .objectives import StudyObjective

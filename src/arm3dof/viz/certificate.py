@@ -3,7 +3,7 @@ each stability condition for the joint's estimated bound ``L`` and input gain ``
 (:mod:`arm3dof.studies.certify`), and the gains checked (and others to compare).
 
 Each condition is a region of the normalised plane ``α = b̲ k1/√L``, ``β = b̲ k2/L``
-(:mod:`arm3dof.supertwisting`); its boundary ``α_min(β)`` is found by bisection on ``α``
+(:mod:`arm3dof.theory.supertwisting`); its boundary ``α_min(β)`` is found by bisection on ``α``
 and drawn in the law's units, ``k1 = α √L / b̲``, ``k2 = β L / b̲``, on log axes.
 """
 
@@ -18,7 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..studies.certify import Certificate, JointCertificate
-from ..supertwisting import CONDITIONS, half_turn_ratio
+from ..theory.supertwisting import CONDITIONS, half_turn_ratio
 from .plots import save_figure
 
 __all__ = ["plot_certificate", "write_certificate_figures"]

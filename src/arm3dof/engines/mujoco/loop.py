@@ -53,16 +53,16 @@ from typing import Any, Literal
 import numpy as np
 import pinocchio as pin
 
-from ...actuator import Actuator
-from ...arrays import as_real
 from ...controllers.base import Controller
 from ...exceptions import ConfigError, Diverged
-from ...perturbations import Disturbance, Friction
-from ...references import Reference
-from ...result import SimResult
+from ...model.perturbations import Disturbance, Friction
 from ...robots import Robot
-from ...sensor import Sensor
 from ...simulate import check_batch, check_substeps, control_steps
+from ...simulate.actuator import Actuator
+from ...simulate.references import Reference
+from ...simulate.result import SimResult
+from ...simulate.sensor import Sensor
+from ...util.arrays import as_real
 from ..mujoco_options import MujocoOptions
 from ._require import mujoco
 from .model import actuator_addresses, build_model, joint_addresses
@@ -183,7 +183,7 @@ def simulate_mujoco(
     serialised in the process).
 
     Returns:
-        the :class:`~arm3dof.result.SimResult` ``simulate`` returns (``tau`` the motor's
+        the :class:`~arm3dof.simulate.result.SimResult` ``simulate`` returns (``tau`` the motor's
         torque when there is a lag).
 
     Raises:

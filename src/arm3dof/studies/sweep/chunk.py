@@ -22,7 +22,7 @@ from ...exceptions import ConfigError
 from ...metrics import cost_j, iae, last_step_start, step_info
 from ...model.batch import PlantBatch
 from ...model.mismatch import plant_friction, plant_model
-from ...perturbations import BatchDisturbance
+from ...model.perturbations import BatchDisturbance
 from ...robots.robot import Robot
 from ...scenarios import Scenario
 from ...simulate import simulate

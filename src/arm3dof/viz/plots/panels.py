@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from arm3dof.result import SimResult
+from arm3dof.simulate.result import SimResult
 
 from .drawing import _draw, _draw_refs, _unique_refs
 from .marks import add_inset, fit_y, mark_band, mark_disturbance, mark_limit, mark_peaks

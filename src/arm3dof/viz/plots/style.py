@@ -8,7 +8,7 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from arm3dof.controllers import CONTROLLERS
-from arm3dof.result import SimResult
+from arm3dof.simulate.result import SimResult
 
 __all__ = ["CONTROLLER_COLORS", "LINE_STYLES", "SINGLE_COLOR", "controller_color"]
 

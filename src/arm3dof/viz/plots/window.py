@@ -19,12 +19,12 @@ from typing import Any, Literal
 import numpy as np
 
 from arm3dof.metrics import last_step_start
-from arm3dof.result import SimResult
+from arm3dof.simulate.result import SimResult
 
 __all__ = ["DisturbanceWindows", "Zoom"]
 
 #: Disturbance windows: ``(t0, t1)`` [s], an object with ``start``/``end`` [s] (and optional
-#: ``joints``, 0-based, empty = all) such as a :class:`~arm3dof.perturbations.Pulse`, or a
+#: ``joints``, 0-based, empty = all) such as a :class:`~arm3dof.model.perturbations.Pulse`, or a
 #: sequence of those; None for none.
 DisturbanceWindows = tuple[float, float] | Any | Sequence[Any] | None
 #: ``"auto"`` (zoom on the transient, the default), ``(t0, t1)`` [s], or None / False (the

@@ -33,7 +33,7 @@ from typing import Literal
 
 import numpy as np
 
-from .exceptions import ConfigError
+from ..exceptions import ConfigError
 
 __all__ = ["VELOCITY_SOURCES", "Sensor", "SensorState"]
 

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .exceptions import ConfigError
+from ..exceptions import ConfigError
 
 __all__ = ["Fourier", "Ramp", "Reference", "Setpoints", "Sine", "Step"]
 

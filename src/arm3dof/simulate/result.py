@@ -40,7 +40,7 @@ class SimResult:
         h: control period [s].
         torque_limit: the controller's saturation per joint [N·m], or None.
         tau: the actuator's torque at the sample instants [N·m], (B, T, nv), when an
-            actuator lag sits between ``u`` and the joint (:mod:`arm3dof.actuator`), else
+            actuator lag sits between ``u`` and the joint (:mod:`arm3dof.simulate.actuator`), else
             None (the joint gets ``u``).
         backend: the path that ran: ``"numpy"`` or ``"native"`` ("" when not recorded).
             The two agree to rounding, not to the bit (:func:`arm3dof.simulate.simulate`).
@@ -148,7 +148,7 @@ class SimResult:
     def _repr_html_(self) -> str:
         """The result in a notebook: what was run, and per joint (run 0) the start, end and
         target, the final and largest error and the peak torque."""
-        from .htmltable import html_table
+        from ..htmltable import html_table
 
         b, n_t, n = self.u.shape
         names = list(self.joint_names) if len(self.joint_names) == n else [

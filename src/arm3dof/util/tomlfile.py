@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .exceptions import ConfigError
+from ..exceptions import ConfigError
 
 if sys.version_info >= (3, 11):
     import tomllib

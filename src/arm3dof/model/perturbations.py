@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from .exceptions import ConfigError
+from ..exceptions import ConfigError
 
 __all__ = ["BatchDisturbance", "Disturbance", "Friction", "Noise", "Pulse", "subtract_friction"]
 

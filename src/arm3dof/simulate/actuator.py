@@ -17,7 +17,7 @@ the torque ramps at ``R``; from ``|u − τ| = R τa`` on it relaxes exponential
 
 With ``τa = 0`` the actuator is a pure rate limiter, ``τ(t) = τ0 + sgn(u − τ0) min(R t,
 |u − τ0|)``. An actuator lag is what turns a sliding-mode law's switching into a limit
-cycle of finite frequency (chattering with a cause, see :mod:`arm3dof.describing`).
+cycle of finite frequency (chattering with a cause, see :mod:`arm3dof.theory.describing`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ConfigError
+from ..exceptions import ConfigError
 
 __all__ = ["Actuator"]
 
