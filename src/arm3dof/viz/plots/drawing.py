@@ -27,8 +27,10 @@ _DIVERGED_GID = "arm3dof-diverged"
 _MAX_COLS = 3
 
 
-def _new_figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), layout="constrained")
+def _new_figure(width: float, height: float, fixed: bool = False) -> Figure:
+    """A figure [inches] on an Agg canvas; ``fixed``: without a layout engine (the axes are
+    placed by :func:`.layout.fit_grid`), else with matplotlib's constrained layout."""
+    fig = Figure(figsize=(width, height), layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     return fig
 
@@ -109,4 +111,5 @@ def _legend(fig: Figure, axes: Sequence[Axes]) -> None:
     ordered = sorted(handles.items(), key=group)
     per_row = max(2, int(fig.get_figwidth() / 1.7))
     fig.legend([h for _, h in ordered], [lab for lab, _ in ordered],
-               loc="outside lower center", ncols=min(len(ordered), per_row), frameon=False)
+               loc="outside lower center" if fig.get_layout_engine() else "lower center",
+               borderaxespad=0.0, ncols=min(len(ordered), per_row), frameon=False)

@@ -3,10 +3,15 @@ their reference, control torques, tracking errors and sliding variables."""
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
 from matplotlib.figure import Figure
 
 from .drawing import _grid, _joint_axes, _legend, _new_figure, _title
+from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
+from .recycle import empty_figure
 from .runs import (
     JointSelector,
     Runs,
@@ -20,11 +25,29 @@ from .window import DisturbanceWindows, Zoom
 
 __all__ = ["plot_errors", "plot_positions", "plot_sliding", "plot_torques", "plot_velocities"]
 
+#: The per-joint figures of a set, by file name: what each draws (the arguments of
+#: :func:`_per_joint_figure` besides the runs and the marks).
+FIGURES: dict[str, dict[str, Any]] = {
+    "positions": {"attr": "q", "ref_attr": "q_ref", "ylabel": "position [rad]",
+                  "what": "Joint positions"},
+    "torques": {"attr": "u", "ref_attr": None, "ylabel": "torque [N·m]",
+                "what": "Control torques"},
+    "velocities": {"attr": "v", "ref_attr": "v_ref", "ylabel": "velocity [rad/s]",
+                   "what": "Joint velocities"},
+    "errors": {"attr": "e", "ref_attr": None, "ylabel": "error [rad]",
+               "what": "Tracking errors"},
+    "sliding": {"attr": "s", "ref_attr": None, "ylabel": "sliding variable [rad/s]",
+                "what": "Sliding variables", "require_s": True},
+}
+
 
 def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: str,
                       what: str, joint: JointSelector, run_index: int, zoom: Zoom,
                       disturbance_window: DisturbanceWindows,
-                      require_s: bool = False) -> Figure:
+                      require_s: bool = False, reuse: Figure | None = None) -> Figure:
+    """The figure of ``attr`` (see :func:`plot_positions`); ``reuse``: a figure of the same
+    set drawn before, drawn over again when it has the size and the axes this one needs
+    (:mod:`.recycle`)."""
     rs = _as_runs(runs)
     _check_index(rs, run_index)
     nj = _n_joints(rs)
@@ -37,11 +60,16 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
     view = _View.of(rs, run_index, zoom, disturbance_window)
 
     nrows, ncols = _grid(len(joints))
-    fig = _new_figure(min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9)
-    axes = _joint_axes(fig, len(joints))
+    size = (min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9)
+    if (reuse is not None and len(reuse.axes) == len(joints)
+            and np.allclose(reuse.get_size_inches(), size)):
+        fig, axes = reuse, empty_figure(reuse)
+    else:
+        fig = _new_figure(*size, fixed=True)
+        axes = _joint_axes(fig, len(joints))
     for k, (ax, j) in enumerate(zip(axes, joints, strict=True)):
         off_scale = draw_panel(ax, view, series, j)
-        ax.set_title(limit_note(names[j], off_scale))
+        ax.set_title(limit_note(names[j], off_scale), y=1.0)
         ax.set_ylabel(ylabel)
         if k + ncols >= len(joints):
             ax.set_xlabel("time [s]")
@@ -49,6 +77,7 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
         finish_panel(ax, view, j, label=True)
     view.title(fig, _title(rs, what))
     _legend(fig, axes)
+    fit_grid(fig, [axes[r * ncols:(r + 1) * ncols] for r in range(nrows)])
     return fig
 
 
@@ -73,8 +102,7 @@ def plot_positions(runs: Runs, joint: JointSelector = None, *, run_index: int = 
         A figure with one axes per joint: per axes one line per run [rad] and the dashed
         reference [rad] (one per distinct reference) against time [s].
     """
-    return _per_joint_figure(runs, attr="q", ref_attr="q_ref", ylabel="position [rad]",
-                             what="Joint positions", joint=joint, run_index=run_index,
+    return _per_joint_figure(runs, **FIGURES["positions"], joint=joint, run_index=run_index,
                              zoom=zoom, disturbance_window=disturbance_window)
 
 
@@ -88,8 +116,7 @@ def plot_velocities(runs: Runs, joint: JointSelector = None, *, run_index: int =
     Returns:
         A figure with one axes per joint (runs plus the dashed reference).
     """
-    return _per_joint_figure(runs, attr="v", ref_attr="v_ref", ylabel="velocity [rad/s]",
-                             what="Joint velocities", joint=joint, run_index=run_index,
+    return _per_joint_figure(runs, **FIGURES["velocities"], joint=joint, run_index=run_index,
                              zoom=zoom, disturbance_window=disturbance_window)
 
 
@@ -103,8 +130,7 @@ def plot_torques(runs: Runs, joint: JointSelector = None, *, run_index: int = 0,
     Returns:
         A figure with one axes per joint, one line per run.
     """
-    return _per_joint_figure(runs, attr="u", ref_attr=None, ylabel="torque [N·m]",
-                             what="Control torques", joint=joint, run_index=run_index,
+    return _per_joint_figure(runs, **FIGURES["torques"], joint=joint, run_index=run_index,
                              zoom=zoom, disturbance_window=disturbance_window)
 
 
@@ -118,8 +144,7 @@ def plot_errors(runs: Runs, joint: JointSelector = None, *, run_index: int = 0,
     Returns:
         A figure with one axes per joint, one line per run.
     """
-    return _per_joint_figure(runs, attr="e", ref_attr=None, ylabel="error [rad]",
-                             what="Tracking errors", joint=joint, run_index=run_index,
+    return _per_joint_figure(runs, **FIGURES["errors"], joint=joint, run_index=run_index,
                              zoom=zoom, disturbance_window=disturbance_window)
 
 
@@ -137,6 +162,5 @@ def plot_sliding(runs: Runs, joint: JointSelector = None, *, run_index: int = 0,
     Raises:
         ValueError: if no run has a sliding variable.
     """
-    return _per_joint_figure(runs, attr="s", ref_attr=None, ylabel="sliding variable [rad/s]",
-                             what="Sliding variables", joint=joint, run_index=run_index,
-                             zoom=zoom, disturbance_window=disturbance_window, require_s=True)
+    return _per_joint_figure(runs, **FIGURES["sliding"], joint=joint, run_index=run_index,
+                             zoom=zoom, disturbance_window=disturbance_window)

@@ -14,6 +14,9 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
+from matplotlib.markers import TICKDOWN
+from matplotlib.patches import Rectangle
+from matplotlib.transforms import Bbox, TransformedBbox
 
 from .drawing import _DIVERGED_GID
 from .window import _Band, _Window
@@ -25,6 +28,7 @@ _DISTURBANCE_STYLE: dict[str, Any] = {"color": "#f4a261", "alpha": 0.25, "linewi
 _BAND_STYLE: dict[str, Any] = {"color": "#2a9d8f", "alpha": 0.2, "linewidth": 0, "zorder": 0.6}
 _LIMIT_STYLE: dict[str, Any] = {"colors": "#9b2226", "linestyles": (0, (1.2, 1.6)),
                                 "linewidths": 1.3, "zorder": 2.5}
+_INSET_EDGE = "#6c757d"
 _ZOOM_SHADE: dict[str, Any] = {"color": "#adb5bd", "alpha": 0.35, "linewidth": 0, "zorder": 0.4}
 #: Inset size as fractions of its axes (width, height) and its margin.
 _INSET_W, _INSET_H, _INSET_M = 0.42, 0.38, 0.03
@@ -183,6 +187,27 @@ def _place_inset(ax: Axes) -> tuple[float, float]:
     return best[2]
 
 
+class _InsetLocator:
+    """Where an inset goes: ``bounds`` (x, y, width, height) in fractions of ``parent``,
+    evaluated when drawn (what :meth:`~matplotlib.axes.Axes.inset_axes` sets)."""
+
+    def __init__(self, bounds: tuple[float, float, float, float], parent: Axes) -> None:
+        self.bounds = bounds
+        self.parent = parent
+
+    def __call__(self, ax: Axes, renderer: object) -> TransformedBbox:
+        fig = ax.get_figure(root=False)
+        assert fig is not None
+        return TransformedBbox(Bbox.from_bounds(*self.bounds),
+                               self.parent.transAxes - fig.transSubfigure)
+
+
+def remove_inset(ax: Axes) -> None:
+    """Remove the inset of ``ax`` (a recycled figure's, when the next one is not zoomed)."""
+    for child in list(ax.child_axes):
+        child.remove()
+
+
 def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
               windows: Sequence[_Window], j: int, label: bool) -> Axes:
     """A thumbnail of the whole run ``t0 .. t1`` [s] in a free corner of the zoomed ``ax``:
@@ -193,7 +218,18 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
         The inset axes (a child of ``ax``, not in ``fig.axes``).
     """
     cx, cy = _place_inset(ax)
-    ins = ax.inset_axes((cx, cy, _INSET_W, _INSET_H))
+    bounds = (cx, cy, _INSET_W, _INSET_H)
+    if ax.child_axes:  # a recycled figure's inset (emptied, see .recycle): moved
+        ins = ax.child_axes[0]
+        ins.set_axes_locator(_InsetLocator(bounds, ax))
+    else:
+        ins = ax.inset_axes(bounds)
+        # no axis machinery (a thumbnail has no tick labels): its face, frame and three
+        # ticks are drawn as plain artists, a fraction of the cost of an axis's ticks
+        ins.set_axis_off()
+        ins.set_zorder(5)
+    ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, zorder=0.1,
+                            facecolor=(1.0, 1.0, 1.0, 0.92), linewidth=0))
     for ln in ax.lines:
         ins.plot(ln.get_xdata(), ln.get_ydata(), color=ln.get_color(),
                  linestyle=ln.get_linestyle(), linewidth=0.8 * float(ln.get_linewidth()))
@@ -203,18 +239,14 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
             ins.axvspan(w.t0, w.t1, **_DISTURBANCE_STYLE)
     fit_y(ins, t0, t1)
     ins.set_xlim(t0, t1)
-    ins.set_facecolor((1.0, 1.0, 1.0, 0.92))
-    ins.set_zorder(5)
-    ins.set_xticks([t0, zoom[1], t1])
-    ins.set_xticklabels([])
-    ins.tick_params(length=2)
-    ins.set_yticks([])
+    ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, zorder=2.5,
+                            fill=False, edgecolor=_INSET_EDGE, linewidth=0.6, clip_on=False))
+    ins.scatter([t0, zoom[1], t1], [0.0, 0.0, 0.0], marker=TICKDOWN, s=4.0,  # 2 pt long
+                color="black", linewidths=0.8, transform=ins.get_xaxis_transform(),
+                clip_on=False, zorder=2.6)
     if label:
         ins.text(0.03, 0.95, f"{t0:g}–{t1:g} s", transform=ins.transAxes, fontsize=6,
                  ha="left", va="top", color="#495057",
                  bbox={"boxstyle": "square,pad=0.15", "facecolor": "white", "edgecolor": "none",
                        "alpha": 0.8})
-    for side in ins.spines.values():
-        side.set_linewidth(0.6)
-        side.set_color("#6c757d")
     return ins

@@ -11,6 +11,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from .drawing import _legend, _new_figure, _title
+from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
 from .runs import Runs, _as_runs, _check_index, _joint_names, _n_joints
 from .style import _FALLBACK_COLORS, SINGLE_COLOR, controller_color
@@ -90,7 +91,7 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
             ("e", None, "error [rad]"))
     width = min(3.6 * nj, 17.0)
     narrow = width / nj < 3.0  # inches per column: thin out the time ticks
-    fig = _new_figure(width, 7.6)
+    fig = _new_figure(width, 7.6, fixed=True)
     gs = fig.add_gridspec(len(rows), nj)
     axes: list[Axes] = []
     for r, (attr, ref_attr, ylabel) in enumerate(rows):
@@ -102,9 +103,9 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
             if narrow:
                 ax.xaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 5, 10]))
             if r == 0:
-                ax.set_title(names[j])
+                ax.set_title(names[j], y=1.0)
             elif off_scale:
-                ax.set_title(limit_note("", off_scale).lstrip(" ·"), fontsize=8)
+                ax.set_title(limit_note("", off_scale).lstrip(" ·"), fontsize=8, y=1.0)
             if j == 0 or nj <= 4:
                 ax.set_ylabel(ylabel)
             if r == len(rows) - 1:
@@ -113,4 +114,5 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
         finish_panel(ax, view, k % nj, label=not narrow)
     view.title(fig, _title(rs, "Overview"))
     _legend(fig, axes)
+    fit_grid(fig, [axes[r * nj:(r + 1) * nj] for r in range(len(rows))])
     return fig

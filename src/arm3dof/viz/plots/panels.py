@@ -11,17 +11,30 @@ from typing import Any
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from arm3dof.result import SimResult
 
 from .drawing import _draw, _draw_refs, _unique_refs
-from .marks import add_inset, fit_y, mark_band, mark_disturbance, mark_limit, mark_peaks
+from .marks import (
+    add_inset,
+    fit_y,
+    mark_band,
+    mark_disturbance,
+    mark_limit,
+    mark_peaks,
+    remove_inset,
+)
 from .marks import set_time_range as _set_time_range
 from .runs import _cut
 from .style import _colors, _styles
 from .window import DisturbanceWindows, Zoom, _Band, _Window, _windows, resolve_zoom, step_bands
 
 __all__: list[str] = []
+
+#: At most this many intervals between the time ticks (matplotlib's default gives twice as
+#: many, each a tick, a grid line and a label to draw).
+_TIME_BINS = 5
 
 
 @dataclass(frozen=True)
@@ -134,6 +147,7 @@ def draw_panel(ax: Axes, view: _View, series: _Series, j: int) -> list[float]:
         levels += [band.centre - band.half, band.centre + band.half]
     fit_y(ax, s0, s1, levels)
     _set_time_range(ax, s0, s1)
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=_TIME_BINS, steps=[1, 2, 2.5, 5, 10]))
     ax.grid(True, alpha=0.3)
     return off_scale
 
@@ -143,6 +157,8 @@ def finish_panel(ax: Axes, view: _View, j: int, label: bool) -> None:
     final); ``label`` writes the run's span in it."""
     if view.zoom is not None:
         add_inset(ax, view.t0, view.t1, view.zoom, view.windows, j, label)
+    else:
+        remove_inset(ax)
 
 
 def limit_note(name: str, off_scale: Sequence[float]) -> str:

@@ -3,9 +3,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import io
 import logging
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +16,7 @@ from matplotlib.figure import Figure
 
 from arm3dof.outputs import atomic_write_bytes
 
-from .joints import plot_errors, plot_positions, plot_sliding, plot_torques, plot_velocities
+from .joints import FIGURES, _per_joint_figure
 from .overview import plot_overview
 from .runs import Runs, _as_runs
 from .window import DisturbanceWindows, Zoom
@@ -43,10 +46,26 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
     dest = Path(path)
     fmt = dest.suffix.lstrip(".").lower() or "png"
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi)
+    # zlib level 1: a third of the default's time for a file ~10 % larger
+    extra: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    fig.savefig(buf, format=fmt, dpi=dpi, **extra)
     atomic_write_bytes(dest, buf.getvalue())
     logger.debug("wrote %s (%d bytes)", dest, dest.stat().st_size)
     return dest
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused: a figure is tens of thousands of small
+    objects, and the collector's passes over them while the set is drawn cost more than
+    the figures left for it to free afterwards (a few MB)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = "", *,
@@ -76,20 +95,18 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
     """
     rs = _as_runs(runs)
     out = Path(out_dir)
-    makers = [
-        ("positions", plot_positions),
-        ("torques", plot_torques),
-        ("velocities", plot_velocities),
-        ("errors", plot_errors),
-    ]
+    names = ["positions", "torques", "velocities", "errors"]
     if any(res.s is not None for res in rs.values()):
-        makers.append(("sliding", plot_sliding))
+        names.append("sliding")
     marks: dict[str, Any] = {"run_index": run_index, "zoom": zoom,
                              "disturbance_window": disturbance_window}
     paths = []
-    for name, make in makers:
-        paths.append(save_figure(make(rs, **marks), out / f"{prefix}{name}.png", dpi=dpi))
-    paths.append(save_figure(plot_overview(rs, **marks), out / f"{prefix}overview.png",
-                             dpi=dpi))
+    fig: Figure | None = None
+    with _collector_paused():
+        for name in names:  # each drawn on the previous one's figure (.recycle)
+            fig = _per_joint_figure(rs, **FIGURES[name], joint=None, **marks, reuse=fig)
+            paths.append(save_figure(fig, out / f"{prefix}{name}.png", dpi=dpi))
+        paths.append(save_figure(plot_overview(rs, **marks), out / f"{prefix}overview.png",
+                                 dpi=dpi))
     logger.info("wrote %d figures to %s", len(paths), out)
     return paths
