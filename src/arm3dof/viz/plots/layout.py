@@ -124,7 +124,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
              if ax is not None]
 
     # ------------------------------------------------------------ vertical (row by row)
-    sup = getattr(fig, "_suptitle", None)
+    sup: Text | None = getattr(fig, "_suptitle", None)
     sup_h = _extent(fig, renderer, sup)[1] if sup is not None else 0.0
     title_h = [0.0] * nrows
     below = [m.tick + m.xtick_h] * nrows
@@ -136,7 +136,9 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
         if lh:
             below[r] = max(below[r], m.tick + m.xtick_h + m.labelpad + lh)
     legend_h = sum(_extent_box(leg, renderer) for leg in fig.legends)
-    top = (1.0 - float(sup.get_position()[1])) * H + sup_h + m.margin if sup_h else m.margin
+    top = m.margin
+    if sup is not None and sup_h:
+        top += (1.0 - float(sup.get_position()[1])) * H + sup_h
     top += title_h[0]
     gaps = [below[r] + m.margin + title_h[r + 1] for r in range(nrows - 1)]
     bottom = below[-1] + m.margin + legend_h + (m.margin if legend_h else 0.0)

@@ -9,12 +9,12 @@ holds the runs and references only.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
-from matplotlib.markers import TICKDOWN
+from matplotlib.markers import TICKDOWN, MarkerStyle
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Bbox, TransformedBbox
 
@@ -195,7 +195,7 @@ class _InsetLocator:
         self.bounds = bounds
         self.parent = parent
 
-    def __call__(self, ax: Axes, renderer: object) -> TransformedBbox:
+    def __call__(self, ax: Any, renderer: Any) -> Any:
         fig = ax.get_figure(root=False)
         assert fig is not None
         return TransformedBbox(Bbox.from_bounds(*self.bounds),
@@ -220,7 +220,7 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
     cx, cy = _place_inset(ax)
     bounds = (cx, cy, _INSET_W, _INSET_H)
     if ax.child_axes:  # a recycled figure's inset (emptied, see .recycle): moved
-        ins = ax.child_axes[0]
+        ins = cast(Axes, ax.child_axes[0])
         ins.set_axes_locator(_InsetLocator(bounds, ax))
     else:
         ins = ax.inset_axes(bounds)
@@ -241,8 +241,8 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
     ins.set_xlim(t0, t1)
     ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, zorder=2.5,
                             fill=False, edgecolor=_INSET_EDGE, linewidth=0.6, clip_on=False))
-    ins.scatter([t0, zoom[1], t1], [0.0, 0.0, 0.0], marker=TICKDOWN, s=4.0,  # 2 pt long
-                color="black", linewidths=0.8, transform=ins.get_xaxis_transform(),
+    ins.scatter([t0, zoom[1], t1], [0.0, 0.0, 0.0], marker=MarkerStyle(TICKDOWN),
+                s=4.0, color="black", linewidths=0.8, transform=ins.get_xaxis_transform(),
                 clip_on=False, zorder=2.6)
     if label:
         ins.text(0.03, 0.95, f"{t0:g}–{t1:g} s", transform=ins.transAxes, fontsize=6,

@@ -13,6 +13,8 @@ figure drawn on a new or on a recycled figure gives the same pixels (tests/test_
 
 from __future__ import annotations
 
+from typing import cast
+
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -43,5 +45,5 @@ def empty_figure(fig: Figure) -> list[Axes]:
     for ax in fig.axes:
         _empty_axes(ax)
         for child in ax.child_axes:
-            _empty_axes(child)
+            _empty_axes(cast(Axes, child))
     return list(fig.axes)
