@@ -319,6 +319,47 @@ def _gone(proc) -> bool:
     return proc.poll() is not None and proc.returncode is not None
 
 
+def _no_handler(commands):
+    raise AttributeError("no in-process handler")
+
+
+@pytest.fixture()
+def with_server(monkeypatch):
+    """Render through a meshcat server process, as when the handler cannot run in process."""
+    monkeypatch.setattr(server, "_render_in_process", _no_handler)
+
+
+def test_a_scene_file_starts_no_server_and_matches_the_servers_bytes(tmp_path: Path, arm,
+                                                                      monkeypatch):
+    rec = _Recorder(monkeypatch)
+    t, q = synthetic(101)
+    tracks = [SceneTrack("a", q), SceneTrack("b", q[::-1].copy())]
+    here = build_scene_html(arm, t, tracks, q_ref=q, title="same")
+    assert rec.procs == []  # meshcat's handler ran in this process
+    with monkeypatch.context() as m:
+        m.setattr(server, "_render_in_process", _no_handler)
+        served = build_scene_html(arm, t, tracks, q_ref=q, title="same")
+    assert len(rec.procs) == 1 and _gone(rec.procs[0])
+    assert here == served
+
+
+def test_in_process_error_writes_nothing(tmp_path: Path, arm, monkeypatch):
+    rec = _Recorder(monkeypatch)
+    out = tmp_path / "s.html"
+    out.write_text("previous")
+
+    def boom(self, path):
+        raise RuntimeError("boom mid-way")
+
+    monkeypatch.setattr(_SceneCommands, "animation", boom)
+    t, q = synthetic(101)
+    with pytest.raises(RuntimeError, match="boom mid-way"):
+        write_scene_html(out, arm, t, [SceneTrack("a", q)])
+    assert rec.procs == [] and out.read_text() == "previous"
+    assert [p.name for p in tmp_path.iterdir()] == ["s.html"]
+
+
+@pytest.mark.usefixtures("with_server")
 def test_server_stopped_after_success(tmp_path: Path, arm, monkeypatch):
     rec = _Recorder(monkeypatch)
     t, q = synthetic(101)
@@ -326,6 +367,7 @@ def test_server_stopped_after_success(tmp_path: Path, arm, monkeypatch):
     assert len(rec.procs) == 1 and _gone(rec.procs[0])
 
 
+@pytest.mark.usefixtures("with_server")
 def test_server_stopped_after_error(tmp_path: Path, arm, monkeypatch):
     rec = _Recorder(monkeypatch)
     out = tmp_path / "s.html"
@@ -344,6 +386,7 @@ def test_server_stopped_after_error(tmp_path: Path, arm, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["s.html"]
 
 
+@pytest.mark.usefixtures("with_server")
 def test_server_stopped_when_static_html_fails(tmp_path: Path, arm, monkeypatch):
     import meshcat
 

@@ -37,9 +37,11 @@ _FETCH_RE = re.compile(
     r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
 )
 _EXTERNAL_RE = re.compile(
+    # the lookahead (the first letters of the three forms) only lets the scan skip faster
+    r"""(?=[shapdu@])(?:"""
     r"""(?:\b(?:src|href|action|poster|data)\s*=\s*["']?\s*(?:https?:)?//[^\s"'>]+)"""
     r"""|(?:@import\s+(?:url\()?\s*["']?(?:https?:)?//[^\s"')]+)"""
-    r"""|(?:url\(\s*["']?(?:https?:)?//[^\s"')]+)""",
+    r"""|(?:url\(\s*["']?(?:https?:)?//[^\s"')]+))""",
     re.I,
 )
 

@@ -1,6 +1,7 @@
 """The meshcat server session: ``meshcat.Visualizer()`` starts a local ZeroMQ/HTTP server
 process, which is stopped in a ``finally`` (also when something fails half-way), and the
-scene's commands rendered to meshcat's static HTML."""
+scene's commands rendered to meshcat's static HTML — by meshcat's own command handler called
+in this process (no server process to start for a file), or by a server process."""
 
 from __future__ import annotations
 
@@ -87,12 +88,84 @@ def _meshcat_session() -> Iterator[Any]:
         _stop_visualizer(vis)
 
 
-def _render_with_meshcat(commands: _SceneCommands) -> str:
-    """Issue the commands to a fresh meshcat server and return its static HTML (the
-    objects' uuids numbered: the same scene gives the same bytes)."""
+class _Reply:
+    """Stands for the server's ZeroMQ reply socket: keeps the last reply."""
+
+    def __init__(self) -> None:
+        self.data = b""
+
+    def send(self, data: bytes) -> None:
+        self.data = data
+
+
+class _InProcessWindow:
+    """meshcat's viewer window, with the server's own command handler called in this
+    process instead of over ZeroMQ: the scene tree and the static HTML are meshcat's, made
+    by meshcat's code, without starting (and waiting for) a server process.
+
+    A :class:`meshcat.Visualizer` built on it sends each command as the ZeroMQ window
+    does (type, path, msgpack payload); the handler keeps it in its scene tree and answers
+    ``get_scene`` with the static HTML.
+    """
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        # the handler's state only: no sockets, no web server, no port
+        bridge = ZMQWebSocketBridge.__new__(ZMQWebSocketBridge)
+        bridge.tree = SceneTree()
+        bridge.websocket_pool = set()
+        self._reply = _Reply()
+        bridge.zmq_socket = self._reply
+        self._bridge = bridge
+
+    def _call(self, frames: list[bytes]) -> bytes:
+        self._bridge.handle_zmq(frames)
+        return self._reply.data
+
+    def send(self, command: Any) -> None:
+        import umsgpack
+
+        data = command.lower()
+        reply = self._call([data["type"].encode("utf-8"), data["path"].encode("utf-8"),
+                            umsgpack.packb(data)])
+        if reply != b"ok":
+            raise RuntimeError(f"meshcat's handler refused a {data['type']} command: "
+                               f"{reply[:200]!r}")
+
+    def get_scene(self) -> str:
+        return self._call([b"get_scene"]).decode("utf-8")
+
+
+def _render_in_process(commands: _SceneCommands) -> str:
+    """The static HTML of the commands, made by meshcat's handler in this process."""
+    meshcat = _import_meshcat()
+    from .geometry import deterministic_uuids
+
+    vis = meshcat.Visualizer(window=_InProcessWindow())
+    with deterministic_uuids():
+        commands.send(vis)
+        text: str = vis.static_html()
+    return text
+
+
+def _render_with_server(commands: _SceneCommands) -> str:
+    """The static HTML of the commands, from a fresh meshcat server process."""
     from .geometry import deterministic_uuids
 
     with _meshcat_session() as vis, deterministic_uuids():
         commands.send(vis)
         text: str = vis.static_html()
     return text
+
+
+def _render_with_meshcat(commands: _SceneCommands) -> str:
+    """meshcat's static HTML of the commands (the objects' uuids numbered: the same scene
+    gives the same bytes): made in this process; from a server process only if this
+    meshcat's handler does not work that way (its layout changed)."""
+    try:
+        return _render_in_process(commands)
+    except (AttributeError, TypeError, ImportError) as exc:
+        logger.debug("meshcat's handler in process failed (%s); starting its server", exc)
+        return _render_with_server(commands)
