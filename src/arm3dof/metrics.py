@@ -29,6 +29,7 @@ from .result import SimResult
 __all__ = [
     "RunMetrics",
     "StepInfo",
+    "StepInfoBatch",
     "chattering",
     "cost_j",
     "iae",
@@ -37,6 +38,7 @@ __all__ = [
     "run_metrics",
     "saturated_time",
     "step_info",
+    "step_info_batch",
 ]
 
 
@@ -159,6 +161,102 @@ def step_info(
     undershoot = max(0.0, 100.0 * (-z.min()) / size)
     return StepInfo(float(rise), settle, float(overshoot), float(undershoot),
                     float(y[ipk]), float(t[ipk]))
+
+
+@dataclass(frozen=True)
+class StepInfoBatch:
+    """:class:`StepInfo` of many responses: each field an array, shape (B,) [s, s, %, %,
+    rad, s]."""
+
+    rise_time: np.ndarray
+    settling_time: np.ndarray
+    overshoot: np.ndarray
+    undershoot: np.ndarray
+    peak: np.ndarray
+    peak_time: np.ndarray
+
+
+def _first(hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``hit`` (B, T): whether any is set, and the index of the first."""
+    return hit.any(axis=1), hit.argmax(axis=1)
+
+
+def _crossings(t: np.ndarray, z: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """:func:`_crossing` (rising) of every row of ``z`` (B, T) at ``level`` (B,)."""
+    rows = np.arange(z.shape[0])
+    found, i = _first(z >= level[:, None])
+    prev = np.maximum(i - 1, 0)
+    y0, y1 = z[rows, prev], z[rows, i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(y1 == y0, 0.0, (level - y0) / (y1 - y0))
+    at = t[prev] + frac * (t[i] - t[prev])
+    return np.where(~found, np.nan, np.where(i == 0, t[0], at))
+
+
+def step_info_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | float,
+                    settle_band: float = 0.02, rise_limits: tuple[float, float] = (0.1, 0.9),
+                    ) -> StepInfoBatch:
+    """:func:`step_info` of every row of ``y`` at once, with the same numbers to the bit.
+
+    Args:
+        t: sample times [s], shape (T,).
+        y: the responses, shape (B, T) [rad]; each starts at ``y[:, 0]``.
+        target: each response's final value ``yf``, shape (B,) or a scalar [rad].
+        settle_band: settling band as a fraction of the step size.
+        rise_limits: rise-time limits as fractions of the step.
+
+    Returns:
+        The figures of each row (NaN for a row with a non-finite value, as
+        :func:`step_info`).
+
+    Raises:
+        ValueError: ``t`` is empty or ``y`` is not (B, T).
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if t.ndim != 1 or t.size == 0 or y.ndim != 2 or y.shape[1] != t.size:
+        raise ValueError(f"t must be (T,) with T > 0 and y (B, T), got shapes {t.shape} "
+                         f"and {y.shape}")
+    B = y.shape[0]
+    target = np.broadcast_to(np.asarray(target, dtype=float), (B,))
+    rows = np.arange(B)
+    last = t.size - 1
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        finite = np.isfinite(y).all(axis=1)
+        y0 = y[:, 0]
+        delta = target - y0
+        flat = delta == 0.0
+        sgn = np.where(delta > 0, 1.0, -1.0)
+        z = sgn[:, None] * (y - y0[:, None])
+        size = np.abs(delta)
+        rise = (_crossings(t, z, rise_limits[1] * size)
+                - _crossings(t, z, rise_limits[0] * size))
+        err = np.abs(y - target[:, None])
+        band = settle_band * size
+        out = err > band[:, None]
+        any_out, back = _first(out[:, ::-1])
+        i = np.minimum(last - back, max(last - 1, 0))
+        nxt = np.minimum(i + 1, last)
+        e0, e1 = err[rows, i], err[rows, nxt]
+        frac = np.where(e0 != e1, (e0 - band) / (e0 - e1), 0.0)
+        settle = np.where(~any_out, t[0],
+                          np.where(back == 0, np.nan, t[i] + frac * (t[nxt] - t[i])))
+        ipk = z.argmax(axis=1)
+        over = 100.0 * (z[rows, ipk] - size) / size
+        under = 100.0 * (-z.min(axis=1)) / size
+        over = np.where(over > 0.0, over, 0.0)  # max(0.0, x), as step_info takes it
+        under = np.where(under > 0.0, under, 0.0)
+        peak, peak_time = y[rows, ipk], t[ipk]
+        ymax = y.argmax(axis=1)
+    zero = np.zeros(B)
+    rise = np.where(flat, zero, rise)
+    settle = np.where(flat, zero, settle)
+    over = np.where(flat, zero, over)
+    under = np.where(flat, zero, under)
+    peak = np.where(flat, y[rows, ymax], peak)
+    peak_time = np.where(flat, t[ymax], peak_time)
+    nan = np.full(B, np.nan)
+    fields = [np.where(finite, f, nan) for f in (rise, settle, over, under, peak, peak_time)]
+    return StepInfoBatch(*fields)
 
 
 def _shift(info: StepInfo, t0: float) -> StepInfo:

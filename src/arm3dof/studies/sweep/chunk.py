@@ -19,7 +19,7 @@ import numpy as np
 
 from ...controllers import get_controller
 from ...exceptions import ConfigError
-from ...metrics import cost_j, iae, last_step_start, step_info
+from ...metrics import cost_j, iae, last_step_start, step_info_batch
 from ...model.batch import PlantBatch
 from ...model.mismatch import plant_friction, plant_model
 from ...perturbations import BatchDisturbance
@@ -90,6 +90,30 @@ def _scenario(spec: Mapping[str, Any]) -> Scenario:
         h=spec["h"], duration=spec["duration"], substeps=spec["substeps"])
 
 
+def _first_max(x: np.ndarray) -> np.ndarray:
+    """Per row of ``x`` (B, n), what Python's ``max`` of the row gives (the first value no
+    later one exceeds: with a NaN, it depends on where the NaN is)."""
+    m = x[:, 0]
+    for j in range(1, x.shape[1]):
+        m = np.where(x[:, j] > m, x[:, j], m)
+    return m
+
+
+def _step_figures(res, k0: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Each run's latest joint settling time (NaN if a joint did not settle) and largest
+    joint overshoot, shape (B,), from :func:`~arm3dof.metrics.step_info_batch` over all
+    runs and joints at once; NaN without a step."""
+    B, n = res.q.shape[0], res.q.shape[2]
+    if k0 is None:
+        return np.full(B, np.nan), np.full(B, np.nan)
+    t = res.t[k0:] - res.t[k0]
+    y = np.moveaxis(res.q[:, k0:, :], 2, 1).reshape(B * n, t.size)
+    info = step_info_batch(t, y, np.tile(np.asarray(res.q_ref[-1], dtype=float), B))
+    times = info.settling_time.reshape(B, n)
+    settle = np.where(np.isnan(times).any(axis=1), np.nan, _first_max(times))
+    return settle, _first_max(info.overshoot.reshape(B, n))
+
+
 def _metric_rows(res, name: str, samples: Sequence[Sample], w: float) -> list[list[Any]]:
     k0 = last_step_start(res)
     costs = cost_j(res, w)
@@ -97,18 +121,13 @@ def _metric_rows(res, name: str, samples: Sequence[Sample], w: float) -> list[li
     with np.errstate(invalid="ignore"), _quiet():
         peaks = np.nanmax(np.abs(res.u), axis=(1, 2))
         finals = np.abs(res.e[:, -1, :]).max(axis=1)
+    settles, overs = _step_figures(res, k0)
     rows = []
-    n = res.q.shape[2]
     for b, s in enumerate(samples):
         diverged = bool(res.diverged[b])
         settle = over = float("nan")
         if k0 is not None and not diverged:
-            t = res.t[k0:] - res.t[k0]
-            target = res.q_ref[-1]
-            infos = [step_info(t, res.q[b, k0:, j], float(target[j])) for j in range(n)]
-            times = [i.settling_time for i in infos]
-            settle = float("nan") if any(math.isnan(x) for x in times) else float(max(times))
-            over = float(max(i.overshoot for i in infos))
+            settle, over = float(settles[b]), float(overs[b])
         settled = not math.isnan(settle)
         failed = diverged or (k0 is not None and not settled)
         c = s.change

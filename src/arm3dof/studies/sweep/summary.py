@@ -57,13 +57,12 @@ def summarise(columns: Mapping[str, Mapping[str, np.ndarray]], samples: int,
 
 def boxplots(columns: Mapping[str, Mapping[str, np.ndarray]], path: Path,
               title: str) -> Path:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     from ...viz.plots import controller_color, save_figure
+    from ...viz.plots.drawing import _new_figure
+    from ...viz.plots.layout import fit_grid
 
-    fig = Figure(figsize=(3.2 * len(BOX_METRICS), 3.9), layout="constrained")
-    FigureCanvasAgg(fig)
+    # a fixed layout, measured once (constrained layout costs more than the drawing)
+    fig = _new_figure(3.2 * len(BOX_METRICS), 3.9, fixed=True)
     axes = fig.subplots(1, len(BOX_METRICS))
     names = list(columns)
     for ax, (key, log_axis) in zip(axes, BOX_METRICS.items(), strict=True):
@@ -97,12 +96,13 @@ def boxplots(columns: Mapping[str, Mapping[str, np.ndarray]], path: Path,
         ax.set_xticks(range(1, len(names) + 1))
         ax.set_xticklabels([f"{n.upper()}\n{_rate(columns[n]['failed'])} failed"
                             for n in names], fontsize=8)
-        ax.set_title(label)
+        ax.set_title(label, y=1.0)
         if log_axis and any(d.size and d.min() > 0 for d in data):
             ax.set_yscale("log")
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle(title + "\nboxes: quartiles; whiskers: 1.5 IQR; fewer than 5 values: the "
                  "points; diverged runs are not drawn (settling: settled runs only)", fontsize=9)
+    fit_grid(fig, [list(axes)])
     return save_figure(fig, path)
 
 

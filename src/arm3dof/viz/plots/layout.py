@@ -74,14 +74,21 @@ def _extent(fig: Figure, renderer: RendererBase, t: Text) -> tuple[float, float]
 
 
 def _tick_labels(axis: Axis) -> tuple[list[str], str]:
-    """The major tick labels ``axis`` will draw (those inside its view) and its offset text."""
+    """The tick labels ``axis`` will draw (major and minor, inside its view) and its offset
+    text."""
+    if not axis.get_visible():
+        return [], ""
     lo, hi = sorted(axis.get_view_interval())
-    locs = np.asarray(axis.get_major_locator()(), dtype=float)
     tol = 1e-10 * max(1.0, abs(hi - lo))
-    locs = locs[(locs >= lo - tol) & (locs <= hi + tol)]
-    fmt = axis.get_major_formatter()
-    labels = [s for s in fmt.format_ticks(list(locs)) if s]
-    offset = fmt.get_offset() if hasattr(fmt, "get_offset") else ""
+    labels: list[str] = []
+    offset = ""
+    for locator, fmt in ((axis.get_major_locator(), axis.get_major_formatter()),
+                         (axis.get_minor_locator(), axis.get_minor_formatter())):
+        locs = np.asarray(locator(), dtype=float)
+        locs = locs[(locs >= lo - tol) & (locs <= hi + tol)]
+        labels += [s for s in fmt.format_ticks(list(locs)) if s]
+        if not offset and hasattr(fmt, "get_offset"):
+            offset = fmt.get_offset()
     return labels, offset
 
 
@@ -90,6 +97,24 @@ def _widest(renderer: RendererBase, labels: Sequence[str], fontsize: float | str
     prop = FontProperties(size=fontsize)
     return max((float(renderer.get_text_width_height_descent(s, prop, s.count("$") >= 2)[0])
                 for s in labels), default=0.0)
+
+
+def _overhang(ax: Axes, renderer: RendererBase) -> float:
+    """How far [px] the last time tick label of ``ax`` reaches past its right edge (half
+    its width when the tick sits on the edge; the axes placed provisionally)."""
+    axis = ax.xaxis
+    if not axis.get_visible():
+        return 0.0
+    lo, hi = sorted(axis.get_view_interval())
+    locs = np.asarray(axis.get_major_locator()(), dtype=float)
+    tol = 1e-10 * max(1.0, abs(hi - lo))
+    locs = locs[(locs >= lo - tol) & (locs <= hi + tol)]
+    if locs.size == 0:
+        return 0.0
+    labels = axis.get_major_formatter().format_ticks(list(locs))
+    x_px = float(ax.transData.transform((locs[-1], 0.0))[0])
+    half = 0.5 * _widest(renderer, labels[-1:], mpl.rcParams["xtick.labelsize"])
+    return max(0.0, x_px + half - float(ax.get_window_extent(renderer).x1))
 
 
 def _place(grid: Grid, fig: Figure, xs: Sequence[float], ys: Sequence[float], aw: float,
@@ -127,14 +152,19 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
     sup: Text | None = getattr(fig, "_suptitle", None)
     sup_h = _extent(fig, renderer, sup)[1] if sup is not None else 0.0
     title_h = [0.0] * nrows
-    below = [m.tick + m.xtick_h] * nrows
+    below = [0.0] * nrows
+    xtick_h: dict[int, float] = {}
     for r, _c, ax in cells:
         h = _extent(fig, renderer, ax.title)[1]
         if h:
             title_h[r] = max(title_h[r], h + m.titlepad)
+        xlabels, _ = _tick_labels(ax.xaxis)
+        multi = [s for s in xlabels if "\n" in s]  # a label of several lines: measured
+        xtick_h[id(ax)] = max([m.xtick_h] + [_size(fig, renderer, s, rc["xtick.labelsize"])[1]
+                                             for s in multi])
         lh = _extent(fig, renderer, ax.xaxis.label)[1]
-        if lh:
-            below[r] = max(below[r], m.tick + m.xtick_h + m.labelpad + lh)
+        below[r] = max(below[r], m.tick + xtick_h[id(ax)]
+                       + (m.labelpad + lh if lh else 0.0))
     legend_h = sum(_extent_box(leg, renderer) for leg in fig.legends)
     top = m.margin
     if sup is not None and sup_h:
@@ -162,9 +192,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
             else:
                 gaps[r - 1] += extra
         label_h[c] = max(label_h[c], _extent(fig, renderer, ax.yaxis.label)[0])
-        xlabels, _ = _tick_labels(ax.xaxis)
-        overhang[c] = max(overhang[c], 0.5 * _widest(renderer, xlabels[-1:],
-                                                     rc["xtick.labelsize"]))
+        overhang[c] = max(overhang[c], _overhang(ax, renderer))
     left = [m.tick + tick_w[c] + (m.labelpad + label_h[c] if label_h[c] else 0.0)
             for c in range(ncols)]
     between = [overhang[c - 1] + m.margin + left[c] for c in range(1, ncols)]
@@ -178,7 +206,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
     # ------------------------------------------------------------ pinned labels and titles
     for _r, c, ax in cells:
         ax.yaxis.set_label_coords(-(m.tick + tick_w[c] + m.labelpad) / aw, 0.5)
-        ax.xaxis.set_label_coords(0.5, -(m.tick + m.xtick_h + m.labelpad) / ah)
+        ax.xaxis.set_label_coords(0.5, -(m.tick + xtick_h[id(ax)] + m.labelpad) / ah)
     for leg in fig.legends:
         leg.set_bbox_to_anchor((0.0, m.margin / H, 1.0, 1.0), transform=fig.transFigure)
 
