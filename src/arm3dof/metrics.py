@@ -178,7 +178,7 @@ class StepInfoBatch:
 
 def _first(hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row of ``hit`` (B, T): whether any is set, and the index of the first."""
-    return hit.any(axis=1), hit.argmax(axis=1)
+    return np.asarray(hit.any(axis=1)), np.asarray(hit.argmax(axis=1))
 
 
 def _crossings(t: np.ndarray, z: np.ndarray, level: np.ndarray) -> np.ndarray:
