@@ -307,8 +307,8 @@ class _Recorder:
         self.procs: list[Any] = []
         original = server._start_visualizer
 
-        def start():
-            vis = original()
+        def start(*args, **kwargs):
+            vis = original(*args, **kwargs)
             self.procs.append(vis.window.server_proc)
             return vis
 
@@ -410,7 +410,7 @@ def test_server_stopped_when_static_html_fails(tmp_path: Path, arm, monkeypatch)
 def no_server(monkeypatch):
     """Fail if a meshcat server is started: bad input must be refused before that."""
 
-    def start():
+    def start(*args, **kwargs):
         raise AssertionError("the server was started for invalid input")
 
     monkeypatch.setattr(server, "_start_visualizer", start)

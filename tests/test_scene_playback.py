@@ -260,7 +260,7 @@ def test_controls_and_speed_in_the_page(arm):
 def test_bad_options_rejected_before_the_server(arm, monkeypatch, kw, match):
     from arm3dof.viz.scene import server
 
-    monkeypatch.setattr(server, "_start_visualizer", lambda: pytest.fail("server started"))
+    monkeypatch.setattr(server, "_start_visualizer", lambda *a, **k: pytest.fail("server started"))
     t, q = step(11)
     with pytest.raises(ConfigError, match=match):
         build_scene_html(arm, t, [SceneTrack("A", q)], **kw)
@@ -298,8 +298,8 @@ def live_scene(arm, monkeypatch):
     procs = []
     original = live_mod._start_visualizer
 
-    def start():
-        vis = original()
+    def start(*args, **kwargs):
+        vis = original(*args, **kwargs)
         procs.append(vis.window.server_proc)
         return vis
 

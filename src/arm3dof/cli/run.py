@@ -97,7 +97,7 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         print(f"open the 3-D animation: {(out / 'scene.html').resolve().as_uri()}")
     diverged = {n: float(r.diverged_at[0]) for n, r in exp.results.items() if r.diverged[0]}
     if args.viz == "live":
-        _serve_live(exp, args.speed)
+        _serve_live(exp, args.speed, args.host)
     if diverged:
         which = ", ".join(f"{exp.controllers[n].display_name()} diverged at t = {t:g} s"
                           for n, t in diverged.items())
@@ -108,7 +108,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     return 0
 
 
-def _serve_live(exp: experiment.Experiment, speed: float | None) -> None:
+def _serve_live(exp: experiment.Experiment, speed: float | None,
+                host: str = "127.0.0.1") -> None:
     """Play the run on meshcat's own server until Ctrl-C (the run directory is written)."""
     from ..viz.scene.controls import DEFAULT_SPEED
     from ..viz.scene.live import serve_scene
@@ -116,7 +117,7 @@ def _serve_live(exp: experiment.Experiment, speed: float | None) -> None:
     first = next(iter(exp.results.values()))
     live = serve_scene(exp.robot, first.t, experiment.scene_tracks(exp), q_ref=first.q_ref,
                        title=experiment.scene_title(exp),
-                       speed=DEFAULT_SPEED if speed is None else speed)
+                       speed=DEFAULT_SPEED if speed is None else speed, host=host)
     print(f"live 3-D scene at {live.url} (meshcat's viewer, looping); Ctrl-C stops it")
     sys.stdout.flush()
     print(f"live scene stopped ({live.wait()})")
@@ -146,6 +147,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=playback_speed, default=None, metavar="S",
                    help="initial playback speed of the 3-D scene, in (0, 10], 1 = real time "
                         "(default 0.25: slow enough to follow a transient)")
+    p.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+                   help="address the --viz live viewer listens on (default 127.0.0.1: this "
+                        "machine only; 0.0.0.0: every interface, with a warning)")
     add_time_options(p)
     p.add_argument("--seed", type=seed, default=0, help="seed of the disturbance noise")
     add_controller_options(p)

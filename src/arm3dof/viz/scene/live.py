@@ -1,8 +1,9 @@
 """The scene served live by meshcat's own server, for orbiting it in a browser while it plays:
 :func:`serve_scene` starts the server (a local ZeroMQ/HTTP process), sends the scene and plays
 it; the :class:`LiveScene` it returns stops the server on :meth:`~LiveScene.close`, at the end
-of a ``with`` block, when :meth:`~LiveScene.wait` is interrupted (Ctrl-C, SIGTERM) and, as a
-last resort, when the interpreter exits.
+of a ``with`` block, when :meth:`~LiveScene.wait` is interrupted (Ctrl-C, SIGTERM, SIGHUP) and
+when the interpreter exits; the server process also ends by itself when this process ends,
+however it ends (:mod:`.bridge`). It listens on loopback only unless ``host`` says otherwise.
 
 The page is meshcat's viewer (its controls under "Open Controls"), not the static page's
 overlay: the playback speed is set by stretching the clip (``speed`` 0.5 plays it over twice
@@ -21,6 +22,7 @@ import atexit
 import contextlib
 import logging
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -29,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .bridge import LOOPBACK
 from .build import DEFAULT_FPS, DEFAULT_PRECISION, _prepare
 from .inputs import SceneTrack
 from .server import _start_visualizer, _stop_visualizer
@@ -125,13 +128,20 @@ class LiveScene:
 
 
 class _Terminated(BaseException):
-    """SIGTERM received while waiting."""
+    """SIGTERM or SIGHUP received while waiting."""
+
+
+#: The signals :meth:`LiveScene.wait` turns into a clean stop (SIGINT is Ctrl-C's
+#: KeyboardInterrupt): the terminal closing (SIGHUP) and a plain kill (SIGTERM).
+_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP")
+                      if hasattr(signal, name))
 
 
 @contextlib.contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into :class:`_Terminated` (main thread only), so the server is stopped
-    before the process ends."""
+    """Turn SIGTERM and SIGHUP into :class:`_Terminated` (main thread only), so the server
+    is stopped before the process ends (whatever ends it, the server process also exits
+    when this one does: :mod:`.bridge`)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -139,11 +149,12 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     def handler(signum: int, frame: FrameType | None) -> None:
         raise _Terminated()
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in _STOP_SIGNALS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def serve_scene(
@@ -160,6 +171,7 @@ def serve_scene(
     precision: float | None = DEFAULT_PRECISION,
     compact_meshes: bool = True,
     open_browser: bool = False,
+    host: str = LOOPBACK,
 ) -> LiveScene:
     """Serve the scene of :func:`~.build.write_scene_html` with meshcat's own server and
     play it.
@@ -170,6 +182,8 @@ def serve_scene(
         speed: playback speed (1 = real time): the clip is stretched by ``1 / speed``.
         loop: repeat the animation (default) or stop on the last frame.
         open_browser: also open the viewer in the default web browser.
+        host: the address the viewer listens on: loopback (only this machine) unless
+            another is given (``0.0.0.0``: every interface; a warning line says so).
 
     Returns:
         The running scene; the caller stops it (:meth:`LiveScene.close`, a ``with``
@@ -181,7 +195,11 @@ def serve_scene(
     commands, meta = _prepare(robot, t, tracks, q_ref, fps, title, autoplay=True, loop=loop,
                               spacing=spacing, speed=speed, precision=precision,
                               compact_meshes=compact_meshes, clip_speed=float(speed))
-    vis = _start_visualizer()
+    if host not in (LOOPBACK, "localhost"):
+        print(f"arm3dof: warning: the live viewer listens on {host}, not only on this "
+              f"machine ({LOOPBACK}): whoever reaches this address can open it",
+              file=sys.stderr)
+    vis = _start_visualizer(host)
     try:
         commands.send(vis)
     except BaseException:

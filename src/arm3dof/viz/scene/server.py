@@ -13,6 +13,8 @@ import warnings
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
+from .bridge import LOOPBACK
+
 __all__ = ["SERVER_TIMEOUT_S"]
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -37,21 +39,74 @@ def _import_meshcat() -> Any:
     return meshcat
 
 
-def _start_visualizer() -> Any:
-    """``meshcat.Visualizer()`` (which starts a server process), its URL printout logged."""
-    meshcat = _import_meshcat()
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        vis = meshcat.Visualizer()
-    logger.debug("meshcat: %s", buf.getvalue().strip())
-    sock = getattr(vis.window, "zmq_socket", None)
-    if sock is not None:  # never block forever on a dead server
-        import zmq
+def _spawn_bridge(host: str) -> tuple[subprocess.Popen[bytes], str]:
+    """Start the server process (:mod:`.bridge`) listening on ``host``; its ZeroMQ URL."""
+    import os
+    import sys
+    from pathlib import Path
 
-        sock.setsockopt(zmq.RCVTIMEO, int(SERVER_TIMEOUT_S * 1000))
-        sock.setsockopt(zmq.SNDTIMEO, int(SERVER_TIMEOUT_S * 1000))
-        sock.setsockopt(zmq.LINGER, 0)
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[3])  # the directory holding arm3dof/
+    env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
+    proc = subprocess.Popen(  # its stdin, a pipe from here, ends it when this process ends
+        [sys.executable, "-u", "-m", "arm3dof.viz.scene.bridge", "--host", host],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        start_new_session=True)
+    try:
+        assert proc.stdout is not None
+        lines: list[str] = []
+        while not any(ln.startswith("web_url=") for ln in lines):
+            line = proc.stdout.readline().decode("utf-8", "replace").strip()
+            if not line and proc.poll() is not None:
+                err = proc.stderr.read().decode("utf-8", "replace") if proc.stderr else ""
+                raise RuntimeError(f"the meshcat server exited with code {proc.returncode}: "
+                                   f"{err.strip().splitlines()[-1:] or ''}")
+            lines.append(line)
+        zmq_url = next(ln for ln in lines if ln.startswith("zmq_url=")).split("=", 1)[1]
+    except BaseException:
+        _end_process(proc)
+        raise
+    return proc, zmq_url
+
+
+def _start_visualizer(host: str = LOOPBACK) -> Any:
+    """A ``meshcat.Visualizer`` on a server process of its own (:mod:`.bridge`), listening
+    on ``host`` (loopback by default); the process is ``vis.window.server_proc``."""
+    meshcat = _import_meshcat()
+    proc, zmq_url = _spawn_bridge(host)
+    try:
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
+        logger.debug("meshcat: %s", buf.getvalue().strip())
+        vis.window.server_proc = proc
+        sock = getattr(vis.window, "zmq_socket", None)
+        if sock is not None:  # never block forever on a dead server
+            import zmq
+
+            sock.setsockopt(zmq.RCVTIMEO, int(SERVER_TIMEOUT_S * 1000))
+            sock.setsockopt(zmq.SNDTIMEO, int(SERVER_TIMEOUT_S * 1000))
+            sock.setsockopt(zmq.LINGER, 0)
+    except BaseException:
+        _end_process(proc)
+        raise
     return vis
+
+
+def _end_process(proc: subprocess.Popen[bytes]) -> None:
+    """Stop a server process: terminate, then kill; close its pipes."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            logger.warning("meshcat server %d ignored SIGTERM; killing it", proc.pid)
+            proc.kill()
+            proc.wait(timeout=5)
+    for stream in (proc.stdin, proc.stdout, proc.stderr):
+        if stream is not None:
+            with contextlib.suppress(Exception):
+                stream.close()
 
 
 def _stop_visualizer(vis: Any) -> None:
@@ -64,18 +119,7 @@ def _stop_visualizer(vis: Any) -> None:
     proc = getattr(window, "server_proc", None)
     if proc is None:
         return
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            logger.warning("meshcat server %d ignored SIGTERM; killing it", proc.pid)
-            proc.kill()
-            proc.wait(timeout=5)
-    for stream in (proc.stdout, proc.stderr):
-        if stream is not None:
-            with contextlib.suppress(Exception):
-                stream.close()
+    _end_process(proc)
     logger.debug("meshcat server %d stopped (exit code %s)", proc.pid, proc.returncode)
 
 
