@@ -10,11 +10,12 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from ..colors import FALLBACK_COLORS as _FALLBACK_COLORS
+from ..colors import SINGLE_COLOR, controller_color
 from .drawing import _legend, _new_figure, _title
 from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
 from .runs import Runs, _as_runs, _check_index, _joint_names, _n_joints
-from .style import _FALLBACK_COLORS, SINGLE_COLOR, controller_color
 from .window import DisturbanceWindows, Zoom
 
 __all__ = ["plot_convergence", "plot_overview"]

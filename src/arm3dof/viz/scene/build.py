@@ -22,7 +22,7 @@ from .inputs import SceneTrack, _bounded_fps, _validate, frame_indices
 from .page import _finish_html
 from .poses import _SceneData
 from .server import _import_meshcat, _render_with_meshcat
-from .style import _track_color
+from .style import track_colors
 
 __all__ = ["DEFAULT_FPS", "DEFAULT_PRECISION", "build_scene", "build_scene_html",
            "write_scene_html"]
@@ -84,7 +84,7 @@ def _prepare(robot: Robot, t: np.ndarray, tracks: Sequence[SceneTrack],
         "precision": rel,
         "tolerance_m": rel * scene.reach,
         "tracks": [tr.label for tr in track_list],
-        "colors": [f"#{_track_color(i):06x}" for i in range(len(track_list))],
+        "colors": [f"#{c:06x}" for c in track_colors([tr.label for tr in track_list])],
         "reference": q_ref_arr is not None,
         "spacing": scene.spacing,
         "autoplay": bool(autoplay),

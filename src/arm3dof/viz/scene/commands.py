@@ -32,7 +32,7 @@ from .style import (
     CAMERA_FOV_DEG,
     GHOST_OPACITY,
     REFERENCE_COLOR,
-    _track_color,
+    track_colors,
 )
 
 __all__: list[str] = []
@@ -166,11 +166,12 @@ class _SceneCommands:
         vis.set_transform(shift)  # /meshcat: everything drawn below is centred in view
 
         vis["arms"].set_object(self.robots_object())
+        colors = track_colors(sc.labels)
         for i, poses in enumerate(sc.arms):
             off = sc.offsets[i]
             vis[f"tool_paths/track{i}"].set_object(mg.Line(
                 mg.PointsGeometry((poses.tool + off).T.astype(np.float32)),
-                mg.LineBasicMaterial(color=_track_color(i), linewidth=2)))
+                mg.LineBasicMaterial(color=colors[i], linewidth=2)))
             if sc.ghost is not None:
                 vis[f"reference_paths/track{i}"].set_object(mg.Line(
                     mg.PointsGeometry((sc.ghost.tool + off).T.astype(np.float32)),

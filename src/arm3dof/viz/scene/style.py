@@ -1,6 +1,11 @@
-"""The look of a scene: track and reference colours, the ghost's opacity and the camera."""
+"""The look of a scene: track colours (the figures' colours of the same runs), the reference
+colours, the ghost's opacity and the camera."""
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+
+from ..colors import run_colors
 
 __all__ = [
     "CAMERA_ASPECT",
@@ -14,9 +19,11 @@ __all__ = [
     "REFERENCE_COLOR",
     "REFERENCE_EDGE_COLOR",
     "TRACK_COLORS",
+    "track_colors",
 ]
 
-#: Colours of the tool paths and legend entries, one per track (cycled).
+#: matplotlib's ten colours, by index (the scene's colours before they came from the runs'
+#: controllers, :func:`track_colors`; kept for callers that index them).
 TRACK_COLORS: tuple[int, ...] = (
     0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF,
 )
@@ -44,3 +51,10 @@ CAMERA_ASPECT = 1.5
 
 def _track_color(i: int) -> int:
     return TRACK_COLORS[i % len(TRACK_COLORS)]
+
+
+def track_colors(labels: Sequence[str]) -> list[int]:
+    """The colour (``0xRRGGBB``) of each track, in order: the one its run has in the figures
+    (:func:`arm3dof.viz.colors.run_colors`, by the track's label), so STSMC is the same
+    green in both."""
+    return [int(c.lstrip("#"), 16) for c in run_colors(list(labels))]
