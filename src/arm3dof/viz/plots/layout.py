@@ -195,10 +195,27 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
         overhang[c] = max(overhang[c], _overhang(ax, renderer))
     left = [m.tick + tick_w[c] + (m.labelpad + label_h[c] if label_h[c] else 0.0)
             for c in range(ncols)]
-    between = [overhang[c - 1] + m.margin + left[c] for c in range(1, ncols)]
-    right = overhang[-1] + m.margin
-    aw = (W - m.margin - left[0] - sum(between) - right) / ncols
-    xs = [m.margin + left[0] + c * aw + sum(between[:c]) for c in range(ncols)]
+    title_w = [0.0] * ncols
+    for _r, c, ax in cells:
+        title_w[c] = max(title_w[c], _extent(fig, renderer, ax.title)[0])
+
+    def columns(aw: float) -> tuple[list[float], float, float]:
+        # a title wider than its axes reaches out by half the difference on either side
+        spill = [max(0.0, 0.5 * (title_w[c] - aw)) for c in range(ncols)]
+        lead = max(left[0], spill[0])
+        between = [max(overhang[c - 1], spill[c - 1]) + m.margin + max(left[c], spill[c])
+                   for c in range(1, ncols)]
+        right = max(overhang[-1], spill[-1]) + m.margin
+        return between, lead, (W - m.margin - lead - sum(between) - right) / ncols
+
+    aw = W / ncols  # from above: the spill depends on the width it leaves
+    for _ in range(8):
+        between, lead, new_aw = columns(aw)
+        converged = new_aw >= aw - 0.05
+        aw = new_aw
+        if converged:
+            break
+    xs = [m.margin + lead + c * aw + sum(between[:c]) for c in range(ncols)]
     ah = (H - top - bottom - sum(gaps)) / nrows
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     _place(grid, fig, xs, ys, aw, ah)
