@@ -162,6 +162,8 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
         multi = [s for s in xlabels if "\n" in s]  # a label of several lines: measured
         xtick_h[id(ax)] = max([m.xtick_h] + [_size(fig, renderer, s, rc["xtick.labelsize"])[1]
                                              for s in multi])
+        if not ax.xaxis.get_tick_params(which="major").get("labelbottom", True):
+            xtick_h[id(ax)] = 0.0  # tick labels hidden (shared with the row below)
         lh = _extent(fig, renderer, ax.xaxis.label)[1]
         below[r] = max(below[r], m.tick + xtick_h[id(ax)]
                        + (m.labelpad + lh if lh else 0.0))

@@ -111,6 +111,8 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
                 ax.set_ylabel(ylabel)
             if r == len(rows) - 1:
                 ax.set_xlabel("time [s]")
+            else:  # the rows share their time axis: its labels under the last row only
+                ax.tick_params(axis="x", labelbottom=False)
     for k, ax in enumerate(axes):
         finish_panel(ax, view, k % nj, label=not narrow)
     view.title(fig, _title(rs, "Overview"))
