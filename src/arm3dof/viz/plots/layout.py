@@ -95,8 +95,9 @@ def _tick_labels(axis: Axis) -> tuple[list[str], str]:
 def _widest(renderer: RendererBase, labels: Sequence[str], fontsize: float | str) -> float:
     """Width [px] of the widest of ``labels`` (no text artist made: the renderer measures)."""
     prop = FontProperties(size=fontsize)
-    return max((float(renderer.get_text_width_height_descent(s, prop, s.count("$") >= 2)[0])
-                for s in labels), default=0.0)
+    lines = [ln for s in labels for ln in s.split("\n") if ln]  # a label's widest line
+    return max((float(renderer.get_text_width_height_descent(ln, prop, ln.count("$") >= 2)[0])
+                for ln in lines), default=0.0)
 
 
 def _overhang(ax: Axes, renderer: RendererBase) -> float:
