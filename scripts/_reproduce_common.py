@@ -13,8 +13,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from arm3dof import load_gains, load_robot, load_scenario, simulate
+from arm3dof.analysis.metrics import run_metrics
 from arm3dof.controllers import CONTROLLERS, OpenLoop, get_controller
-from arm3dof.metrics import run_metrics
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.perturbations import Friction
 from arm3dof.presets import get_preset

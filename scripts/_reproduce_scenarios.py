@@ -24,7 +24,7 @@ from _reproduce_common import (
 )
 
 from arm3dof import load_gains, load_scenario
-from arm3dof.metrics import chattering, step_info
+from arm3dof.analysis.metrics import chattering, step_info
 from arm3dof.scenarios import Scenario
 from arm3dof.thesis import analytic as an
 from arm3dof.viz.plots import plot_overview, plot_positions

@@ -25,8 +25,8 @@ from _reproduce_common import (
 )
 
 from arm3dof import load_scenario
+from arm3dof.analysis.metrics import cost_j
 from arm3dof.exceptions import Diverged
-from arm3dof.metrics import cost_j
 from arm3dof.model.perturbations import Friction
 from arm3dof.scenarios import Scenario
 from arm3dof.simulate import SimResult

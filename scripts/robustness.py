@@ -28,8 +28,8 @@ from matplotlib.figure import Figure
 
 import arm3dof
 from arm3dof import load_gains, load_robot, load_scenario
+from arm3dof.analysis.metrics import cost_j, iae, step_info
 from arm3dof.controllers import get_controller
-from arm3dof.metrics import cost_j, iae, step_info
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_friction, plant_model

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from arm3dof import Dynamics, get_controller, load_gains, load_robot, load_scenario, simulate
+from arm3dof.analysis.metrics import run_metrics
+from arm3dof.analysis.oscillation import oscillation
 from arm3dof.exceptions import ConfigError
-from arm3dof.metrics import run_metrics
-from arm3dof.oscillation import oscillation
 from arm3dof.scenarios import resolve_scenario, scenario_from_dict
 from arm3dof.simulate.actuator import Actuator
 from arm3dof.simulate.sensor import Sensor

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from arm3dof import PID, SMC, STSMC, load_gains, load_robot, load_scenario
+from arm3dof.analysis.metrics import step_info
 from arm3dof.controllers import CONTROLLERS, OpenLoop, get_controller, switch
 from arm3dof.exceptions import InvalidGains, UnknownName
-from arm3dof.metrics import step_info
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.simulate import simulate
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arm3dof import SMC, load_gains, load_robot, load_scenario
-from arm3dof.metrics import (
+from arm3dof.analysis.metrics import (
     RunMetrics,
     StepInfo,
     chattering,

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from arm3dof.metrics import StepInfo, step_info, step_info_batch
+from arm3dof.analysis.metrics import StepInfo, step_info, step_info_batch
 
 
 def _responses(rng: np.random.Generator, T: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,10 +10,10 @@ import pinocchio as pin
 import pytest
 
 from arm3dof import load_gains, load_scenario
+from arm3dof.analysis.metrics import cost_j, iae
 from arm3dof.cli.common import add_mismatch_arguments, plant_overrides
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError
-from arm3dof.metrics import cost_j, iae
 from arm3dof.model.batch import PlantBatch, stack_models
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import (

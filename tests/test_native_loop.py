@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 from arm3dof import load_robot, load_scenario
+from arm3dof.analysis.metrics import cost_j
 from arm3dof.controllers import (
     CONTROLLERS,
     SMC,
@@ -35,7 +36,6 @@ from arm3dof.controllers import (
 )
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.exceptions import ConfigError, Diverged
-from arm3dof.metrics import cost_j
 from arm3dof.model.batch import PlantBatch
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_model

@@ -10,9 +10,9 @@ import html.parser
 import numpy as np
 import pytest
 
-from arm3dof.htmltable import html_table
-from arm3dof.metrics import run_metrics, step_info
+from arm3dof.analysis.metrics import run_metrics, step_info
 from arm3dof.report.notebook import experiment_html
+from arm3dof.util.htmltable import html_table
 from test_plots import make_result
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from arm3dof import load_robot, load_scenario
+from arm3dof.analysis.metrics import cost_j
 from arm3dof.controllers.gains import tuning_bounds
-from arm3dof.metrics import cost_j
 from arm3dof.model.mismatch import PlantChange, plant_friction, plant_model
 from arm3dof.simulate import simulate
 from arm3dof.studies.pso import Objective, TuneConfig, tune

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from arm3dof import PID, STSMC, Dynamics, Friction, Step, load_gains, load_robot, simulate
-from arm3dof.metrics import run_metrics, saturated_time
+from arm3dof.analysis.metrics import run_metrics, saturated_time
 
 ARM = load_robot("arm3dof")
 DYN = Dynamics(ARM)

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from arm3dof import load_gains, load_scenario
+from arm3dof.analysis.metrics import run_metrics
 from arm3dof.cli.sweep import add_parser as add_sweep_parser
 from arm3dof.cli.tables import sweep_table
 from arm3dof.controllers import get_controller
 from arm3dof.exceptions import ConfigError, UnknownName
-from arm3dof.metrics import run_metrics
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import plant_friction, plant_model
 from arm3dof.robots import load_robot

@@ -36,6 +36,7 @@ from .exceptions import (  # noqa: E402 - light: the standard library only
 from .version import __version__  # noqa: E402
 
 if TYPE_CHECKING:  # what the names below are, for type checkers; imported on first use
+    from .analysis.metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info
     from .controllers import (
         PID,
         SMC,
@@ -47,7 +48,6 @@ if TYPE_CHECKING:  # what the names below are, for type checkers; imported on fi
         register,
     )
     from .controllers.gains import load_gains
-    from .metrics import RunMetrics, StepInfo, cost_j, run_metrics, step_info
     from .model.dynamics import Dynamics
     from .model.mismatch import PlantChange, plant_model
     from .model.perturbations import Disturbance, Friction, Noise, Pulse
@@ -74,7 +74,7 @@ _LAZY_MODULES: dict[str, tuple[str, ...]] = {
         "register",
     ),
     ".controllers.gains": ("load_gains",),
-    ".metrics": ("RunMetrics", "StepInfo", "cost_j", "run_metrics", "step_info"),
+    ".analysis.metrics": ("RunMetrics", "StepInfo", "cost_j", "run_metrics", "step_info"),
     ".model.dynamics": ("Dynamics",),
     ".model.mismatch": ("PlantChange", "plant_model"),
     ".model.perturbations": ("Disturbance", "Friction", "Noise", "Pulse"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import html
 from typing import Any
 
-from ..htmltable import number_text as _num
+from ..util.htmltable import number_text as _num
 
 __all__: list[str] = []
 

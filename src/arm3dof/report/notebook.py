@@ -1,5 +1,5 @@
 """What an ``Experiment`` shows in Jupyter (its ``_repr_html_``): the cost of each controller,
-then each one's per-joint metrics, in the plain tables of :mod:`arm3dof.htmltable`.
+then each one's per-joint metrics, in the plain tables of :mod:`arm3dof.util.htmltable`.
 The experiment is read by attribute (nothing here imports the studies)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ from __future__ import annotations
 import html
 from typing import Any
 
-from ..htmltable import Cell, html_table
+from ..util.htmltable import Cell, html_table
 
 __all__ = ["experiment_html"]
 

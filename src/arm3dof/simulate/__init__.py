@@ -153,7 +153,7 @@ def simulate_cost(
     The arguments are :func:`simulate`'s (divergence marks: a diverged run costs inf); ``w``
     is J's torque weight. The problem is checked as :func:`simulate` checks it. Returns None
     where only the NumPy path can take the problem (see :mod:`arm3dof.native.loop`): the
-    caller then simulates and takes :func:`arm3dof.metrics.cost_j` of the result, which is
+    caller then simulates and takes :func:`arm3dof.analysis.metrics.cost_j` of the result, which is
     what this computes.
     """
     if backend == "numpy":

@@ -148,7 +148,7 @@ class SimResult:
     def _repr_html_(self) -> str:
         """The result in a notebook: what was run, and per joint (run 0) the start, end and
         target, the final and largest error and the peak torque."""
-        from ..htmltable import html_table
+        from ..util.htmltable import html_table
 
         b, n_t, n = self.u.shape
         names = list(self.joint_names) if len(self.joint_names) == n else [

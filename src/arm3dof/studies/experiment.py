@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.metrics import RunMetrics, run_metrics
 from ..controllers import Controller, OpenLoop, get_controller
 from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
 from ..controllers.plugin import plugin_probe
 from ..exceptions import ConfigError
-from ..metrics import RunMetrics, run_metrics
 from ..model.dynamics import Dynamics
 from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_json, write_csv

@@ -5,7 +5,8 @@ certificate the swarm must satisfy.
 (4.25)) that also
 
 * records every particle it evaluates with its objectives — ``J``, ``tv`` (the torque's
-  total variation per second summed over the joints [N·m/s], :func:`arm3dof.metrics.chattering`)
+  total variation per second summed over the joints [N·m/s],
+  :func:`arm3dof.analysis.metrics.chattering`)
   and ``peak`` (the largest ``|u|`` [N·m]), each reduced over robust plants like J — in
   :attr:`archive`, from which :mod:`arm3dof.studies.pareto` takes the non-dominated set;
 * with ``certified``, keeps the swarm inside the super-twisting law's certified region by a
@@ -25,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.metrics import chattering, cost_j
 from ..exceptions import ConfigError
-from ..metrics import chattering, cost_j
 from ..theory.supertwisting import half_turn_ratio
 from .certify import perturbation
 from .pso import Objective, SwarmRun

@@ -32,10 +32,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..analysis.metrics import cost_j
 from ..controllers import Controller, get_controller
 from ..controllers.options import options_for
 from ..exceptions import ConfigError
-from ..metrics import cost_j
 from ..model.dynamics import Dynamics
 from ..outputs.atomic import atomic_write_bytes
 from ..presets import preset_for

@@ -21,7 +21,7 @@ size, the executor or the order the chunks run in:
   (it replaces the scenario's seed). A scenario without noise (``step``) has no random
   disturbance, and the seed is recorded but changes nothing; ``disturbance`` has noise.
 
-Metrics of a run: the step figures of :func:`arm3dof.metrics.step_info` on the reference's
+Metrics of a run: the step figures of :func:`arm3dof.analysis.metrics.step_info` on the reference's
 final constant segment; ``settling_time`` is the latest of the joints' settling times
 (NaN if a joint has not settled by the end), ``overshoot`` the largest joint overshoot
 [%], ``final_error`` the largest joint error at the end ``max_j |e_j(T)|`` [rad], ``iae``

@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from ...analysis.metrics import cost_j, iae, last_step_start, step_info_batch
 from ...controllers import get_controller
 from ...exceptions import ConfigError
-from ...metrics import cost_j, iae, last_step_start, step_info_batch
 from ...model.batch import PlantBatch
 from ...model.mismatch import plant_friction, plant_model
 from ...model.perturbations import BatchDisturbance
@@ -101,7 +101,7 @@ def _first_max(x: np.ndarray) -> np.ndarray:
 
 def _step_figures(res, k0: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Each run's latest joint settling time (NaN if a joint did not settle) and largest
-    joint overshoot, shape (B,), from :func:`~arm3dof.metrics.step_info_batch` over all
+    joint overshoot, shape (B,), from :func:`~arm3dof.analysis.metrics.step_info_batch` over all
     runs and joints at once; NaN without a step."""
     B, n = res.q.shape[0], res.q.shape[2]
     if k0 is None:

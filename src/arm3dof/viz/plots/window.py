@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from arm3dof.metrics import last_step_start
+from arm3dof.analysis.metrics import last_step_start
 from arm3dof.simulate.result import SimResult
 
 __all__ = ["DisturbanceWindows", "Zoom"]

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from ..simulate.result import SimResult
 from .oscillation import Oscillation, oscillation
-from .simulate.result import SimResult
 
 __all__ = [
     "RunMetrics",
@@ -67,7 +67,7 @@ class RunMetrics:
     cost: float  # J of (4.25)
     w: float  # its torque weight
     diverged: bool
-    oscillation: Oscillation | None = None  # steady-state chattering (arm3dof.oscillation)
+    oscillation: Oscillation | None = None  # steady-state chattering (arm3dof.analysis.oscillation)
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -76,7 +76,7 @@ class RunMetrics:
 
     def _repr_html_(self) -> str:
         """The metrics in a notebook: one row per joint, the cost J under the table."""
-        from .htmltable import html_table
+        from ..util.htmltable import html_table
 
         rows: list[list[Any]] = [
             [name, (st.rise_time, 4), (st.settling_time, 4), (st.overshoot, 3),
