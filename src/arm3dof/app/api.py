@@ -25,12 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import CONTROLLERS, DEFAULT_CONTROLLER, get_controller
+from ..controllers import CONTROLLERS, DEFAULT_CONTROLLER, Controller, get_controller
 from ..exceptions import ConfigError
 from ..robots import Robot, available_robots, load_robot
-from ..scenarios import available_scenarios, load_scenario, resolve_scenario
-from .validate import MAX_DURATION, MAX_PERIODS, MAX_SUBSTEPS, RunRequest, check_periods, \
-    parse_run
+from ..scenarios import ResolvedScenario, available_scenarios, load_scenario, resolve_scenario
+from .validate import MAX_DURATION, MAX_PERIODS, MAX_SUBSTEPS, RunRequest, check_periods, parse_run
 
 __all__ = ["AppAPI", "finite"]
 
@@ -115,7 +114,7 @@ class AppAPI:
     def request(self, body: Any) -> RunRequest:
         return parse_run(body, self.default_robot, DEFAULT_CONTROLLER)
 
-    def resolved(self, req: RunRequest) -> tuple[Robot, Any, type]:
+    def resolved(self, req: RunRequest) -> tuple[Robot, ResolvedScenario, type[Controller]]:
         """The robot, the resolved scenario and the controller class of ``req``, checked
         against the run bounds."""
         robot = self.robot(req.robot)
@@ -133,7 +132,8 @@ class AppAPI:
         sc = sc.with_options(**times)
         return robot, resolve_scenario(robot, sc, req.plant or None), cls
 
-    def gains_spec(self, req: RunRequest, robot: Robot, setup: Any, cls: type) -> Any:
+    def gains_spec(self, req: RunRequest, robot: Robot, setup: ResolvedScenario,
+                   cls: type[Controller]) -> Any:
         """``req.gains`` as :func:`arm3dof.run_experiment` takes it."""
         if req.gains is None or req.gains == "thesis":
             return req.gains
@@ -186,7 +186,8 @@ class AppAPI:
                 "presets": presets, "reported": finite(reported),
                 "options": sorted(cls.options)}
 
-    def tune_presets(self, cls: type, robot: Robot) -> dict[str, dict[str, list[float]]]:
+    def tune_presets(self, cls: type[Controller],
+                     robot: Robot) -> dict[str, dict[str, list[float]]]:
         """The gains of each tune directory in ``runs_dir`` for ``cls`` on ``robot``."""
         from ..outputs.manifest import read_manifest
         from ..tomlfile import read_toml

@@ -33,7 +33,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from ..exceptions import Arm3dofError
 from .api import AppAPI, Busy
-from .tunes import Tunes, TuneRunning
+from .tunes import TuneRunning, Tunes
 
 __all__ = ["AppServer", "exposure_warning", "make_server", "plotly_js"]
 
@@ -239,7 +239,8 @@ class AppServer(ThreadingHTTPServer):
     @property
     def url(self) -> str:
         host, port = self.server_address[:2]
-        shown = f"[{host}]" if ":" in str(host) else str(host)
+        text = host.decode() if isinstance(host, bytes) else str(host)
+        shown = f"[{text}]" if ":" in text else text
         return f"http://{shown}:{port}/"
 
     def start(self) -> threading.Thread:

@@ -6,7 +6,8 @@
 
 const $ = (id) => document.getElementById(id);
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2"];
-const STEPS = 1000; // slider positions between the log bounds
+const STEPS = 1000;
+const PLOT_CONFIG = { displaylogo: false, displayModeBar: false }; // slider positions between the log bounds
 const state = {
   meta: null, setup: null, gains: {}, a: null, b: null, pinned: null,
   busy: false, pending: false, changedAt: null, tune: null, sims: 0, draws: 0,
@@ -185,14 +186,17 @@ async function simulate() {
   const req = runRequest();
   try {
     const a = await api("/api/simulate", req);
+    const fetched = performance.now();
     state.sims += 1;
     state.a = a;
     for (const el of document.querySelectorAll("#gains .num.bad")) el.classList.remove("bad");
     showMessage(a.diverged_at !== null ? `the run diverged at t = ${a.diverged_at} s (NaN after it)` : "");
     await updateB();
+    const drawStart = performance.now();
     draw();
     const ms = performance.now() - started;
     state.lastLatency = ms;
+    state.lastTiming = { request: fetched - started, draw: performance.now() - drawStart };
     $("timing").textContent = `simulated in ${(a.elapsed * 1000).toFixed(0)} ms · change to plot ${ms.toFixed(0)} ms`;
   } catch (err) {
     showMessage(err.message);
@@ -230,8 +234,23 @@ async function updateB() {
 }
 
 // -- drawing ----------------------------------------------------------------------------------
+function shownCount(run) {
+  // samples up to the end of the shown span: the transient zoom draws only what it shows
+  if ($("whole").checked || !run.zoom) return run.t.length;
+  const end = run.zoom[1];
+  let k = run.t.findIndex((t) => t > end);
+  return k < 0 ? run.t.length : Math.min(run.t.length, k + 2);
+}
+
 function series(run, what, j) {
-  return run[what].map((row) => (row === null ? null : row[j]));
+  const n = shownCount(run);
+  const out = new Array(n);
+  for (let k = 0; k < n; k++) out[k] = run[what][k] === null ? null : run[what][k][j];
+  return out;
+}
+
+function times(run) {
+  return run.t.slice(0, shownCount(run));
 }
 
 function panel(div, title, ylabel, what, withRef) {
@@ -244,15 +263,15 @@ function panel(div, title, ylabel, what, withRef) {
   }
   a.joints.forEach((joint, j) => {
     const color = COLORS[j % COLORS.length];
-    traces.push({ x: a.t, y: series(a, what, j), name: `${joint}`, legendgroup: joint,
+    traces.push({ x: times(a), y: series(a, what, j), name: `${joint}`, legendgroup: joint,
                   line: { color, width: 1.6 }, type: "scattergl", mode: "lines" });
     if (b && b[what] !== null) {
-      traces.push({ x: b.t, y: series(b, what, j), name: `${joint} · B`, legendgroup: joint,
+      traces.push({ x: times(b), y: series(b, what, j), name: `${joint} · B`, legendgroup: joint,
                     line: { color, width: 1.3, dash: "dash" }, type: "scattergl", mode: "lines",
                     showlegend: false });
     }
     if (withRef) {
-      traces.push({ x: a.t, y: series(a, "q_ref", j), name: `${joint} ref`, legendgroup: joint,
+      traces.push({ x: times(a), y: series(a, "q_ref", j), name: `${joint} ref`, legendgroup: joint,
                     line: { color, width: 1, dash: "dot" }, opacity: 0.7, type: "scattergl",
                     mode: "lines", showlegend: false });
     }
@@ -260,13 +279,14 @@ function panel(div, title, ylabel, what, withRef) {
   const zoom = !$("whole").checked && a.zoom ? a.zoom : [a.t[0], a.t[a.t.length - 1]];
   const layout = {
     title: { text: title, font: { size: 13 }, x: 0.02 }, uirevision: what,
+    showlegend: withRef, hovermode: "x",
     margin: { t: 28, l: 52, r: 10, b: 34 }, legend: { orientation: "h", y: 1.12, x: 1, xanchor: "right", font: { size: 11 } },
     xaxis: { title: { text: "t [s]", standoff: 4 }, range: zoom, autorange: false },
     yaxis: { title: { text: ylabel }, autorange: true }, font: { size: 11 },
     width: $(div).clientWidth, height: $(div).clientHeight,
   };
   layout.xaxis.uirevision = JSON.stringify(zoom);
-  Plotly.react(div, traces, layout, { displaylogo: false, responsive: true });
+  Plotly.react(div, traces, layout, PLOT_CONFIG);
 }
 
 function draw() {
