@@ -1,8 +1,9 @@
 """Start the app, open it in headless Chromium (Debian's /usr/bin/chromium through
 Playwright, as the browser tests) and save a screenshot for the README (docs/figures/app.png).
 
-The page shows the thesis's step with STSMC, its thesis gains against the defaults (dashed),
-and the certificate of the gains::
+The page shows the thesis's step with STSMC: a PSO tune run from the page (swarm 50, 40
+iterations, the thesis's run) whose gains are loaded into the sliders, drawn against the
+thesis's gains (dashed), and the certificate of the tuned gains::
 
     python scripts/app_screenshot.py [--out docs/figures/app.png] [--no-certificate]
 """
@@ -39,8 +40,12 @@ def main() -> int:
                 page.goto(server.url)
                 page.wait_for_function("window.appState && window.appState.draws > 0",
                                        timeout=60_000)
-                page.select_option("#compare", "defaults")
-                page.wait_for_function("window.appState.b !== null && window.appState.draws > 1",
+                page.click("#tune-start")
+                page.wait_for_function(
+                    "document.getElementById('tune-status').textContent"
+                    ".includes('tuned gains loaded')", timeout=300_000)
+                page.select_option("#compare", "thesis")
+                page.wait_for_function("window.appState.b !== null && !window.appState.busy",
                                        timeout=60_000)
                 if args.certificate:
                     page.click("#cert-run")

@@ -277,3 +277,30 @@ def test_the_command_parser():
     assert (args.host, args.port, args.robot) == ("127.0.0.1", 0, "arm3dof")
     with pytest.raises(SystemExit):
         parser.parse_args(["app", "--port", "70000"])
+
+
+def test_the_command_prints_its_url_serves_and_stops_on_ctrl_c(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    code = ("import argparse, sys\nfrom arm3dof.cli.app import add_parser\n"
+            "p = argparse.ArgumentParser(prog='arm3dof')\nadd_parser(p.add_subparsers())\n"
+            "a = p.parse_args(sys.argv[1:])\nsys.exit(a.func(a))\n")
+    proc = subprocess.Popen([sys.executable, "-c", code, "app", "--port", "0", "--runs",
+                             str(tmp_path / "runs")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ})
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("arm3dof app for arm3dof at http://127.0.0.1:"), line
+        url = line.split(" at ")[1].split()[0]
+        with urllib.request.urlopen(url + "api/meta", timeout=30) as resp:
+            assert json.loads(resp.read())["robot"] == "arm3dof"
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert "stopped" in out and "Traceback" not in err

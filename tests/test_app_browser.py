@@ -136,9 +136,9 @@ def test_a_tune_from_the_page_completes_and_loads_its_gains(page):
         timeout=120_000)
     tune = page.evaluate("window.appState.tune")
     assert tune["state"] == "done" and len(tune["history"]) == 3
-    boxes = page.locator("#gains .num")
-    first = float(boxes.first.input_value())
-    assert first == pytest.approx(tune["gains"]["k1"][0])
+    first = float(page.locator("#gains .num").first.input_value())
+    assert first == pytest.approx(tune["gains"]["k1"][0], rel=1e-5)  # shown to 6 digits
+    assert page.evaluate("window.appState.gains") == tune["gains"]  # run with all of them
     points = page.evaluate("document.getElementById('plot-tune').data[0].y.length")
     assert points == 3
 

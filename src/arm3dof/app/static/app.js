@@ -145,7 +145,7 @@ function buildSliders() {
       num.dataset.joint = j;
       const value = state.gains[g][j];
       slider.value = toPos(value, lo, hi);
-      num.value = String(value);
+      num.value = typeof value === "number" ? String(Number(value.toPrecision(6))) : String(value);
       slider.addEventListener("input", () => {
         const x = Number(fromPos(Number(slider.value), lo, hi).toPrecision(4));
         num.value = String(x);
@@ -438,7 +438,8 @@ function drawCertificate(c) {
     ], { title: { text: j.joint, font: { size: 12 } }, showlegend: false,
          margin: { t: 26, l: 48, r: 8, b: 36 }, font: { size: 10 },
          width: div.clientWidth, height: div.clientHeight,
-         xaxis: { type: "log", title: { text: gx, standoff: 2 } }, yaxis: { type: "log", title: { text: gy } } },
+         xaxis: { type: "log", dtick: 1, title: { text: gx, standoff: 2 } },
+         yaxis: { type: "log", dtick: 1, exponentformat: "power", title: { text: gy } } },
     { displaylogo: false, responsive: true });
   });
   $("cert-table").innerHTML = table + "</tbody></table>";
