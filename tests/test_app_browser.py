@@ -57,9 +57,10 @@ def browser():
             b.close()
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def page(browser: Any, server: Any):
-    """The app opened and drawn once; records page errors and every request."""
+    """The app opened and drawn once, shared by the tests of this module in their order
+    (loading Plotly.js once keeps them fast); records page errors and every request."""
     p = browser.new_page(viewport={"width": 1400, "height": 1000})
     p.errors, p.requests = [], []
     p.on("pageerror", lambda e: p.errors.append(str(e)))
@@ -143,9 +144,12 @@ def test_a_tune_from_the_page_completes_and_loads_its_gains(page):
     assert points == 3
 
 
-def test_the_scene_shows(page):
+def test_the_scene_shows(page, server):
     page.click("#scene-show")
     page.wait_for_selector("#scene:not([hidden])", timeout=60_000)
     frame = page.frame_locator("#scene")
     frame.locator("canvas").first.wait_for(timeout=60_000)
     assert page.locator("#scene").bounding_box()["height"] > 300
+    # after every panel was used: no page error, and no request to any other host
+    assert page.errors == []
+    assert all(u.startswith((server.url, "data:", "blob:", "about:")) for u in page.requests)
