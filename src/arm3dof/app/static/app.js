@@ -66,6 +66,7 @@ function runRequest(gains) {
   if (takes.has("switching") && $("switching").value !== "tanh") req.switching = $("switching").value;
   if (takes.has("law") && $("law").value !== "thesis") req.law = $("law").value;
   if (takes.has("eps")) optional("eps", req);
+  if (takes.has("torque_limit")) optional("torque_limit", req);
   return req;
 }
 
@@ -493,7 +494,7 @@ async function start() {
   };
   for (const id of ["robot", "scenario", "controller"]) $(id).addEventListener("change", reload);
   for (const id of ["h", "duration", "payload", "mass_scale", "friction_scale", "eps",
-                    "switching", "law"]) $(id).addEventListener("change", changed);
+                    "torque_limit", "switching", "law"]) $(id).addEventListener("change", changed);
   $("whole").addEventListener("change", () => state.a && draw());
   let resizing = null;
   window.addEventListener("resize", () => {
