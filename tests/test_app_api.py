@@ -191,7 +191,8 @@ def _wait(server, tune_id: str, until: tuple[str, ...], timeout: float = 120.0) 
 
 
 def test_a_tune_completes_and_its_gains_become_a_preset(server):
-    status, rep, _ = call(server, "/api/tune", {"controller": STSMC, "swarm": 6, "iters": 3})
+    status, rep, _ = call(server, "/api/tune", {"controller": STSMC, "swarm": 6, "iters": 3,
+                                                "payload": 0.5})
     assert status == 202, rep
     done = _wait(server, rep["id"], ("done", "failed", "cancelled"))
     assert done["state"] == "done", done
@@ -202,6 +203,9 @@ def test_a_tune_completes_and_its_gains_become_a_preset(server):
     assert {g: pytest.approx(v, rel=1e-12) for g, v in written.items()} == done["gains"]
     _, setup, _ = call(server, "/api/setup", {"controller": STSMC})
     assert f"tune: {out.name}" in setup["presets"]
+    command = json.loads((out / "manifest.json").read_text())["command"]
+    args = _parses(command)
+    assert (args.command, args.controller, args.swarm, args.iters) == ("tune", STSMC, 6, 3)
 
 
 def test_a_second_tune_is_refused_while_one_runs_and_cancel_stops_it(server):
@@ -240,10 +244,20 @@ def test_the_run_zip_holds_what_arm3dof_run_writes(server, robot):
     with zipfile.ZipFile(io.BytesIO(data)) as zf:
         names = set(zf.namelist())
         metrics = json.loads(zf.read("metrics.json"))
+        command = json.loads(zf.read("manifest.json"))["command"]
     assert {"trajectory.csv", "metrics.json", "manifest.json", "positions.png",
             "torques.png", "overview.png"} <= names
     assert metrics[STSMC]["cost"] == pytest.approx(_reference(robot, "thesis")
                                                    .metrics[STSMC].cost, abs=1e-9)
+    assert command[:2] == ["arm3dof", "run"] and "--gains" in command
+    _parses(command)
+
+
+def _parses(command: list[str]) -> argparse.Namespace:
+    """The manifest's command is one the CLI accepts."""
+    from arm3dof.cli import get_parser
+
+    return get_parser().parse_args(command[1:])
 
 
 def test_the_scene_is_offline_html(server):

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..exceptions import ConfigError
 from .api import AppAPI
+from .validate import RunRequest, cli_flags
 
 __all__ = ["gains_file", "run_zip", "scene_html"]
 
@@ -58,8 +59,9 @@ def run_zip(api: AppAPI, body: Any) -> bytes:
     tmp = Path(tempfile.mkdtemp(prefix="arm3dof-app-"))
     try:
         files = write_run(exp, tmp / "run", kind="run", scene=bool(scene),
-                          command=["arm3dof", "app", "run", req.scenario, "--controller",
-                                   req.controller])
+                          command=["arm3dof", "run", req.scenario, "--controller",
+                                   exp_name(exp), *cli_flags(req),
+                                   *gains_flags(req), *(["--viz", "html"] if scene else [])])
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in files:
@@ -67,6 +69,16 @@ def run_zip(api: AppAPI, body: Any) -> bytes:
         return buf.getvalue()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def exp_name(exp: Any) -> str:
+    return next(iter(exp.results))
+
+
+def gains_flags(req: RunRequest) -> list[str]:
+    """``--gains thesis`` for the preset; given gains (or the defaults, which are the CLI's
+    own default off the thesis's presets) are in the manifest's controller record."""
+    return ["--gains", "thesis"] if req.gains == "thesis" else []
 
 
 def scene_html(api: AppAPI, body: Any) -> str:

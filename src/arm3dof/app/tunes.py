@@ -19,7 +19,7 @@ from typing import Any
 
 from ..exceptions import Arm3dofError, ConfigError
 from .api import AppAPI, finite
-from .validate import RUN_KEYS, number, parse_run, positive_int
+from .validate import RUN_KEYS, cli_flags, number, parse_run, positive_int
 
 __all__ = ["TUNE_KEYS", "Tune", "TuneRunning", "Tunes"]
 
@@ -124,12 +124,16 @@ class Tunes:
             tune = Tune(f"t{next(self._ids)}", cls.name, robot.name, setup.scenario.name,
                         plan.config.iters, plan.config.swarm, str(out))
             self.tunes[tune.id] = tune
-        thread = threading.Thread(target=self._run, args=(tune, plan, out, lock),
+        command = ["arm3dof", "tune", cls.name, "--scenario", req.scenario, *cli_flags(req),
+                   "--swarm", str(swarm), "--seed", str(seed),
+                   *(["--iters", str(iters)] if iters else []),
+                   *(["--w", f"{w:g}"] if w is not None else [])]
+        thread = threading.Thread(target=self._run, args=(tune, plan, out, lock, command),
                                   name=f"arm3dof-tune-{tune.id}", daemon=True)
         thread.start()
         return tune.report()
 
-    def _run(self, tune: Tune, plan: Any, out: Any, lock: Any) -> None:
+    def _run(self, tune: Tune, plan: Any, out: Any, lock: Any, command: list[str]) -> None:
         from ..studies.tuning import run_tuning
 
         def progress(iteration: int, best: float) -> None:
@@ -144,8 +148,7 @@ class Tunes:
                 tune.state = "running"
                 if tune.cancel.is_set():
                     raise Cancelled()
-                run = run_tuning(plan, out, on_iteration=progress,
-                                 command=["arm3dof", "app", "tune", tune.controller])
+                run = run_tuning(plan, out, on_iteration=progress, command=command)
             tune.gains = {k: list(map(float, v)) for k, v in run.result.gains.items()}
             tune.cost = float(run.result.cost)
             tune.state = "done"

@@ -178,3 +178,19 @@ def check_periods(duration: float, h: float, substeps: int) -> None:
                           f"{MAX_PERIODS} periods (use `arm3dof run` for longer runs)")
     if substeps > MAX_SUBSTEPS:
         raise ConfigError(f"substeps must be at most {MAX_SUBSTEPS}, got {substeps}")
+
+
+def cli_flags(req: RunRequest) -> list[str]:
+    """The ``arm3dof`` options that ask for what ``req`` asks (for a manifest's command)."""
+    out = ["--robot", req.robot]
+    for key, value in (*req.times.items(), *req.plant.items(), *req.options.items()):
+        flag = "--" + key.replace("_", "-")
+        if key == "anti_windup":
+            out += [] if value else ["--no-anti-windup"]
+        else:
+            out += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
+    if req.seed:
+        out += ["--seed", str(req.seed)]
+    if req.backend != "auto":
+        out += ["--backend", req.backend]
+    return out
