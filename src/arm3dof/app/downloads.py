@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import shutil
 import tempfile
+import threading
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,9 @@ from .api import AppAPI
 from .validate import RunRequest, cli_flags
 
 __all__ = ["gains_file", "run_zip", "scene_html"]
+
+#: One run directory is written at a time (its figures are drawn by matplotlib).
+_WRITING = threading.Lock()
 
 
 def _split(body: Any, key: str) -> tuple[dict[str, Any], Any]:
@@ -58,10 +62,11 @@ def run_zip(api: AppAPI, body: Any) -> bytes:
     exp = api.experiment(req)
     tmp = Path(tempfile.mkdtemp(prefix="arm3dof-app-"))
     try:
-        files = write_run(exp, tmp / "run", kind="run", scene=bool(scene),
-                          command=["arm3dof", "run", req.scenario, "--controller",
-                                   exp_name(exp), *cli_flags(req),
-                                   *gains_flags(req), *(["--viz", "html"] if scene else [])])
+        with _WRITING:
+            files = write_run(exp, tmp / "run", kind="run", scene=bool(scene),
+                              command=["arm3dof", "run", req.scenario, "--controller",
+                                       exp_name(exp), *cli_flags(req), *gains_flags(req),
+                                       *(["--viz", "html"] if scene else [])])
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in files:
