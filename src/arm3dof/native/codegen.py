@@ -32,7 +32,8 @@ from .interface import declarations
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "gain_rows", "generate", "state_rows"]
+__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "control_function", "gain_rows", "generate",
+           "plant_function", "state_rows"]
 
 #: Most instructions of a traced function (law or plant step) that are turned into C: about
 #: 60 bytes of C each, so the generated file stays under ~100 MB (the compiler's budget and
@@ -257,3 +258,32 @@ def state_rows(ctrl: Controller) -> np.ndarray:
         return np.zeros((ctrl.batch, 0))
     return np.ascontiguousarray(np.concatenate(
         [np.broadcast_to(st[k], (ctrl.batch, ctrl.n)) for k in ctrl.state_names], axis=1))
+
+
+def control_function(ctrl: Controller, structure: Structure, pc_const: np.ndarray | None = None,
+                     probe: Probe | None = None) -> ca.Function:
+    """``a3_ctrl`` as a CasADi function (its arguments: module docstring), traced and checked
+    as :func:`generate` does, for a caller that writes its own C (an exported law).
+
+    Raises:
+        ValueError: the law does not trace, its trace differs from NumPy at ``probe``, or it
+            is over :data:`MAX_INSTRUCTIONS`; the message says which.
+    """
+    try:
+        fc = _control_function(ctrl, structure, pc_const)
+    except Exception as exc:  # noqa: BLE001 - whatever a law does wrong on symbols
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{ctrl.name}'s law does not trace on symbols ({why})") from None
+    if probe is not None:
+        _check_trace(ctrl, fc, probe)
+    if fc.n_instructions() > MAX_INSTRUCTIONS:
+        raise ValueError(f"{ctrl.name}'s native law would be {fc.n_instructions():,} "
+                         f"instructions; at most {MAX_INSTRUCTIONS:,} are compiled")
+    return fc
+
+
+def plant_function(structure: Structure, smooth: bool, eps: float,
+                   pp_const: np.ndarray | None = None) -> ca.Function:
+    """``a3_rk4(q, v, u, dt, pp, fv, fs) -> (q⁺, v⁺)`` as a CasADi function (module
+    docstring): one RK4 step of the plant, for a caller that writes its own C."""
+    return _rk4_function(structure, smooth, eps, pp_const)

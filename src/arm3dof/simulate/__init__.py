@@ -26,6 +26,7 @@ threads); the two backends agree to rounding only.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -86,6 +87,7 @@ def simulate(
     actuator: Actuator | None = None,
     sensor: Sensor | None = None,
     threads: int | None = None,
+    sil: str | Path | None = None,
 ) -> SimResult:
     """Simulate ``controller.batch`` closed-loop runs of ``plant`` from ``q0, v0``.
 
@@ -123,6 +125,8 @@ def simulate(
             velocity estimate). None: the true state.
         threads: threads of the native loop (None: the cores this process may use, never
             more than the runs).
+        sil: an export directory (``arm3dof export``): its C runs in place of the law,
+            software in the loop (:mod:`.sil_backend`; ``backend`` is then not used).
 
     Raises:
         Diverged: a run diverged and ``on_divergence`` says raise.
@@ -134,6 +138,10 @@ def simulate(
                      wrap=wrap, scenario=scenario, joint_names=joint_names,
                      actuator=actuator, sensor=sensor, threads=threads)
     aba = plant.aba_kernel(controller.batch)  # checks a plant batch's size on either path
+    if sil is not None:
+        from . import sil_backend
+
+        return sil_backend.run(p, sil, aba)
     result, why = native_backend.run(p)
     if result is not None:
         return result
