@@ -54,7 +54,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         t0 = time.perf_counter()
         exp = experiment.run_experiment(
             robot, setup, classes, gains=args.gains, threads=args.threads,
-            on_divergence="mark", backend=args.backend, **controller_options(args))
+            on_divergence="mark", backend=args.backend, sil=args.sil,
+            **controller_options(args))
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
@@ -158,6 +159,9 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1,
                    help="Pinocchio threads of the NumPy path (default 1)")
     add_backend_option(p)
+    p.add_argument("--sil", type=Path, metavar="DIR",
+                   help="software in the loop: the controller exported in DIR (arm3dof "
+                        "export) runs in place of the law")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (tables, plots, configuration; the 3-D scene "
                         "with --viz html)")

@@ -95,6 +95,7 @@ def run_experiment(
     backend: str = "auto",
     plant: PlantChange | Mapping[str, Any] | None = None,
     on_divergence: str = "raise",
+    sil: str | Path | None = None,
 ) -> Experiment:
     """Simulate ``scenario`` on ``robot`` once per controller.
 
@@ -115,6 +116,8 @@ def run_experiment(
         plant: overrides of the scenario's ``[plant]`` table (model mismatch,
             :class:`~arm3dof.model.mismatch.PlantChange` or some of its fields); the
             controllers keep ``robot``'s nominal model.
+        sil: an export directory (``arm3dof export``) whose C runs in place of the law
+            (software in the loop, :mod:`arm3dof.simulate.sil_backend`).
         on_divergence: ``"raise"`` (:class:`Diverged`) or ``"mark"`` (keep the run, NaN
             after ``diverged_at``, so the other controllers still report).
 
@@ -161,7 +164,7 @@ def run_experiment(
             on_divergence=on_divergence,  # type: ignore[arg-type]
             scenario=sc.name, joint_names=tuple(robot.joint_names),
             backend=backend,  # type: ignore[arg-type]
-            actuator=sc.actuator, sensor=sc.sensor,
+            actuator=sc.actuator, sensor=sc.sensor, sil=sil,
         )
         results[name] = res
         metrics[name] = run_metrics(res, w=cls.cost_weight)
