@@ -173,10 +173,11 @@ def timing_of(wake: np.ndarray, compute: np.ndarray, plant: np.ndarray,
 def rehearse(folder: Path, plant_c: str, *, q_ref: np.ndarray, v_ref: np.ndarray,
              a_ref: np.ndarray, tau_d: np.ndarray | None, q0: np.ndarray, v0: np.ndarray,
              pp: np.ndarray, fv: np.ndarray, fs: np.ndarray, substeps: int, h: float,
-             period_s: float) -> Rehearsal:
+             period_s: float, flags: tuple[str, ...] = FLAGS) -> Rehearsal:
     """Run ``folder``'s controller in real time against ``plant_c``
     (:func:`~.plant.plant_source`) for ``q_ref.shape[0]`` periods of ``period_s`` [s];
-    the plant advances ``h`` [s] per period.
+    the plant advances ``h`` [s] per period. ``flags``: the compiler's (the tests add
+    sanitizers); a period of 0 runs as fast as it can.
 
     Raises:
         ExportError: it does not compile, or the loop fails.
@@ -192,7 +193,7 @@ def rehearse(folder: Path, plant_c: str, *, q_ref: np.ndarray, v_ref: np.ndarray
                                                 '#include "arm3dof_controller.h"\n'
                                                 '#include "plant.h"'))
         exe = build_program(folder, [work / "rt.c", folder / "arm3dof_controller.c"],
-                            work / "rt", flags=("-std=c99", f"-I{work}", *FLAGS))
+                            work / "rt", flags=("-std=c99", f"-I{work}", *flags))
         (work / "in.bin").write_bytes(data.tobytes())
         period_ns = round(period_s * 1e9)
         proc = subprocess.run([str(exe), str(work / "in.bin"), str(work / "out.bin"),
