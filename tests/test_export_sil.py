@@ -11,6 +11,7 @@ import pytest
 
 from arm3dof.controllers import get_controller
 from arm3dof.controllers.gains import resolve_gains
+from arm3dof.export.compile import compile_check
 from arm3dof.export.files import write_export
 from arm3dof.export.law import ExportError, export_law
 from arm3dof.model.dynamics import Dynamics
@@ -69,6 +70,7 @@ CASES = ([("arm3dof", law, 1.0) for law in (*BUILTINS, PLUGIN)]
 def test_sil_equals_normal_run(tmp_path, arm, law, duration):
     rob, setup = setup_for(arm, duration=duration)
     folder = export_to(tmp_path / "ctrl", law, rob, setup)
+    compile_check(folder)  # cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic
     normal, sil = both(law, rob, setup, folder)
     assert sil.backend == "sil"
     assert normal.q.shape == sil.q.shape

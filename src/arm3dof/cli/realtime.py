@@ -54,13 +54,8 @@ def _realtime(args: argparse.Namespace) -> int:
 
     from ..export.files import read_manifest
     from ..export.law import ExportError
-    from ..export.plant import plant_source
-    from ..export.realtime import rehearse
-    from ..model.dynamics import Dynamics
-    from ..native.loop import _friction, _params, _structure
+    from ..export.realtime import inputs, rehearse
     from ..outputs.rundir import claim_out_dir
-    from ..robots.fingerprint import fingerprint_digest
-    from ..scenarios import load_scenario, resolve_scenario
     from ..version import __version__
 
     meta = read_manifest(args.dir)
@@ -68,28 +63,8 @@ def _realtime(args: argparse.Namespace) -> int:
         args.robot = meta["robot"]["name"]
     robot = load_robot_from(args)
     h = float(meta["h"])
-    sc = load_scenario(args.scenario).with_options(h=h, duration=args.duration)
-    setup = resolve_scenario(robot, sc, None)
-    sc = setup.scenario
-    if sc.actuator is not None or sc.sensor is not None:
-        raise ExportError(f"{sc.name} has an actuator lag or a sensor model; the real-time "
-                          "loop runs the plain plant")
-    dyn = Dynamics(robot)
-    if fingerprint_digest(dyn.model) != meta["robot"].get("fingerprint"):
-        raise ExportError(f"{args.dir} was exported for another robot "
-                          f"({meta['robot'].get('name')}, fingerprint differs) than {robot.name}")
-    plant_model = dyn if setup.plant_model is None else Dynamics(setup.plant_model)
-    n = robot.nv
-    steps = round(sc.duration / h)
-    t = np.arange(steps + 1) * h
-    q_ref, v_ref, a_ref = (np.ascontiguousarray(x, dtype=float) for x in sc.reference.sample(t))
-    tau_d = (sc.disturbance.sample(t, n) if sc.disturbance is not None and
-             sc.disturbance.active else None)
-    fv, fs, smooth, eps, _ = _friction(plant_model, setup.friction, n)
-    pp = _params([plant_model.model])
-    fixed = np.where(pp[0] == 0.0, 0.0, np.nan)
-    plant_c = plant_source(_structure(dyn.model), smooth, eps if smooth else 1.0,
-                           fixed)
+    sc, t, kw = inputs(args.dir, robot, args.scenario, args.duration)
+    q_ref, steps = kw["q_ref"], t.size - 1
     rate = args.rate if args.rate is not None else 1.0 / h
     if not rate > 0:
         raise ExportError(f"--rate must be > 0 Hz, got {rate:g}")
@@ -97,9 +72,7 @@ def _realtime(args: argparse.Namespace) -> int:
     print(f"rehearsing {meta['controller']} on {robot.name} in real time: {sc.name}, "
           f"{steps + 1} periods at {rate:g} Hz ({(steps + 1) / rate:.1f} s)", flush=True)
     with lock:
-        rec = rehearse(args.dir, plant_c, q_ref=q_ref, v_ref=v_ref, a_ref=a_ref, tau_d=tau_d,
-                       q0=setup.q0, v0=np.zeros(n) if setup.v0 is None else setup.v0, pp=pp[0],
-                       fv=fv[:n], fs=fs[:n], substeps=sc.substeps, h=h, period_s=1.0 / rate)
+        rec = rehearse(args.dir, period_s=1.0 / rate, **kw)
         info = {"kind": "realtime", "arm3dof_version": __version__, "export": str(args.dir),
                 "controller": meta["controller"], "robot": robot.name, "scenario": sc.name,
                 "rate_hz": rate, "h": h, "periods": steps + 1,

@@ -2,6 +2,7 @@
 check that a directory fits a run (the same arm, law, options and control period).
 
 Files (docs/export.md): ``arm3dof_controller.h``, ``arm3dof_controller.c``,
+``arm3dof_controller.hpp`` (a header-only C++17 wrapper, ``arm3dof::Controller``),
 ``CMakeLists.txt`` (a static library ``arm3dof_controller``), ``README.md`` (the law, the
 gains baked in, the period, units, joint order, how to call it), ``manifest.json`` (what
 :func:`check_export` compares: the controller model's fingerprint,
@@ -21,13 +22,13 @@ from ..robots.robot import Robot
 from ..version import __version__
 from .law import ExportedLaw, ExportError, law_options
 
-__all__ = ["FORMAT", "FILES", "check_export", "manifest_of", "read_manifest", "write_export"]
+__all__ = ["FILES", "FORMAT", "check_export", "manifest_of", "read_manifest", "write_export"]
 
 #: the manifest's format tag
 FORMAT = "arm3dof-controller/1"
 #: the files of an export directory
-FILES = ("arm3dof_controller.h", "arm3dof_controller.c", "CMakeLists.txt", "README.md",
-         "manifest.json")
+FILES = ("arm3dof_controller.h", "arm3dof_controller.c", "arm3dof_controller.hpp",
+         "CMakeLists.txt", "README.md", "manifest.json")
 
 
 def manifest_of(law: ExportedLaw, robot: Robot, ctrl: Controller) -> dict[str, Any]:
@@ -59,6 +60,57 @@ if(NOT MSVC)
   target_compile_options(arm3dof_controller PRIVATE -ffp-contract=off)
   target_link_libraries(arm3dof_controller PUBLIC m)
 endif()
+"""
+
+
+def _hpp() -> str:
+    return """// arm3dof_controller.hpp: a header-only C++17 wrapper of the exported controller.
+// Link arm3dof_controller.c (compiled as C) beside it.
+#ifndef ARM3DOF_CONTROLLER_HPP
+#define ARM3DOF_CONTROLLER_HPP
+
+#include <array>
+
+#include "arm3dof_controller.h"
+
+namespace arm3dof {
+
+class Controller {
+ public:
+  static constexpr int nv = ARM3DOF_NV;          // joints, in the URDF's order
+  static constexpr double period = ARM3DOF_H;    // control period [s]
+  using Vector = std::array<double, ARM3DOF_NV>;
+
+  Controller() noexcept { reset(); }
+
+  // the law's internal state to its start (before the first step)
+  void reset() noexcept { arm3dof_init(&state_); }
+
+  // one control period: the torque [N m] at the measured state and the reference
+  Vector step(const Vector &q, const Vector &v, const Vector &q_ref, const Vector &v_ref,
+              const Vector &a_ref) noexcept {
+    Vector u{};
+    arm3dof_step(&state_, q.data(), v.data(), q_ref.data(), v_ref.data(), a_ref.data(),
+                 u.data());
+    return u;
+  }
+
+  // the same on raw arrays of nv values (u must not alias an input)
+  void step(const double *q, const double *v, const double *q_ref, const double *v_ref,
+            const double *a_ref, double *u) noexcept {
+    arm3dof_step(&state_, q, v, q_ref, v_ref, a_ref, u);
+  }
+
+  const arm3dof_state &state() const noexcept { return state_; }
+  static const char *version() noexcept { return arm3dof_version(); }
+
+ private:
+  arm3dof_state state_{};
+};
+
+}  // namespace arm3dof
+
+#endif  // ARM3DOF_CONTROLLER_HPP
 """
 
 
@@ -107,16 +159,18 @@ arm3dof_step(&s, q, v, q_ref, v_ref, a_ref, u);   /* send u to the drives */
 Build: `cmake -S . -B build && cmake --build build` (a static library), or compile
 `arm3dof_controller.c` with any C99 compiler and link libm. The code allocates nothing and
 has no global state (one `arm3dof_state` per arm; calls on different states may run in
-parallel). `manifest.json` names the robot's fingerprint, the law, gains and options.
+parallel). C++17: `#include "arm3dof_controller.hpp"` gives `arm3dof::Controller`
+(`reset()`, `step(q, v, q_ref, v_ref, a_ref)` on `std::array`s). `manifest.json` names the robot's fingerprint, the law, gains and options.
 """
 
 
 def write_export(out: Path, law: ExportedLaw, robot: Robot, ctrl: Controller,
                  command: str) -> list[Path]:
-    """Write the five files of an export directory into ``out`` (made if missing)."""
+    """Write the files of an export directory (:data:`FILES`) into ``out`` (made if missing)."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [atomic_write_text(out / "arm3dof_controller.h", law.header),
              atomic_write_text(out / "arm3dof_controller.c", law.source),
+             atomic_write_text(out / "arm3dof_controller.hpp", _hpp()),
              atomic_write_text(out / "CMakeLists.txt", _cmake()),
              atomic_write_text(out / "README.md", _readme(law, robot, command))]
     paths.append(atomic_write_json(out / "manifest.json", manifest_of(law, robot, ctrl)))

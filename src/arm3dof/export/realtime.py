@@ -18,13 +18,14 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .compile import FLAGS, build_program
 from .law import ExportError
 
-__all__ = ["LOOP", "Rehearsal", "Timing", "rehearse", "timing_of"]
+__all__ = ["LOOP", "Rehearsal", "Timing", "inputs", "rehearse", "timing_of"]
 
 LOOP = r"""#define _POSIX_C_SOURCE 200112L
 #include <math.h>
@@ -168,6 +169,50 @@ def timing_of(wake: np.ndarray, compute: np.ndarray, plant: np.ndarray,
                   compute_p99=float(pct(compute, 99)), compute_max=float(compute.max()),
                   plant_p50=float(pct(plant, 50)), plant_max=float(plant.max()),
                   missed=missed, steps=steps)
+
+
+def inputs(folder: Path, robot: Any, scenario: str, duration: float | None = None,
+           ) -> tuple[Any, np.ndarray, dict[str, Any]]:
+    """``(scenario, t, kwargs of rehearse)`` for ``folder``'s controller on ``robot`` (its
+    fingerprint checked) in ``scenario`` at the exported period, ``duration`` [s] or the
+    scenario's; the plant is the scenario's (friction, mismatch, disturbance).
+
+    Raises:
+        ExportError: another robot, or a scenario with an actuator lag or a sensor model.
+    """
+    from ..model.dynamics import Dynamics
+    from ..native.loop import _friction, _params, _structure
+    from ..robots.fingerprint import fingerprint_digest
+    from ..scenarios import load_scenario, resolve_scenario
+    from .files import read_manifest
+    from .plant import plant_source
+
+    meta = read_manifest(folder)
+    h = float(meta["h"])
+    setup = resolve_scenario(robot, load_scenario(scenario).with_options(
+        h=h, duration=duration), None)
+    sc = setup.scenario
+    if sc.actuator is not None or sc.sensor is not None:
+        raise ExportError(f"{sc.name} has an actuator lag or a sensor model; the real-time "
+                          "loop runs the plain plant")
+    dyn = Dynamics(robot)
+    if fingerprint_digest(dyn.model) != meta["robot"].get("fingerprint"):
+        raise ExportError(f"{folder} was exported for another robot "
+                          f"({meta['robot'].get('name')}, fingerprint differs) than {robot.name}")
+    plant = dyn if setup.plant_model is None else Dynamics(setup.plant_model)
+    n = robot.nv
+    t = np.arange(round(sc.duration / h) + 1) * h
+    q_ref, v_ref, a_ref = (np.ascontiguousarray(x, dtype=float) for x in sc.reference.sample(t))
+    tau_d = (sc.disturbance.sample(t, n) if sc.disturbance is not None and
+             sc.disturbance.active else None)
+    fv, fs, smooth, eps, _ = _friction(plant, setup.friction, n)
+    pp = _params([plant.model])
+    plant_c = plant_source(_structure(dyn.model), smooth, eps if smooth else 1.0,
+                           np.where(pp[0] == 0.0, 0.0, np.nan))
+    v0 = np.zeros(n) if setup.v0 is None else np.asarray(setup.v0, dtype=float)
+    return sc, t, {"plant_c": plant_c, "q_ref": q_ref, "v_ref": v_ref, "a_ref": a_ref,
+                   "tau_d": tau_d, "q0": np.asarray(setup.q0, float), "v0": v0, "pp": pp[0],
+                   "fv": fv[:n], "fs": fs[:n], "substeps": sc.substeps, "h": h}
 
 
 def rehearse(folder: Path, plant_c: str, *, q_ref: np.ndarray, v_ref: np.ndarray,
