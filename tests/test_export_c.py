@@ -9,13 +9,13 @@ import subprocess
 
 import numpy as np
 import pytest
-from test_export_sil import both, export_to, make, robot, setup_for
 
 from arm3dof.controllers.ops import NumpyOps
 from arm3dof.export.bench import bench
 from arm3dof.export.compile import compile_check
 from arm3dof.export.realtime import inputs, rehearse
 from arm3dof.robots import available_robots
+from test_export_sil import both, export_to, make, robot, setup_for
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 SANITIZE = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",

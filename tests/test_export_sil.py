@@ -128,3 +128,29 @@ def test_a_law_that_does_not_trace_is_refused(tmp_path):
                                           "gives another torque") as info:
         export_law(ctrl, rob, 0.01)
     assert "\n" not in str(info.value)
+
+
+def test_sil_on_a_batch_of_uncertain_plants(tmp_path):
+    """A sweep's batch: one plant per run (payload, masses, friction), gains tiled."""
+    from arm3dof.model.batch import PlantBatch
+    from arm3dof.model.mismatch import PlantChange, plant_friction, plant_model
+
+    rob, setup = setup_for("arm3dof", duration=0.8)
+    sc = setup.scenario
+    folder = export_to(tmp_path / "ctrl", "stsmc", rob, setup)
+    changes = [PlantChange(payload=p, mass_scale=m, friction_scale=f)
+               for p, m, f in ((0.0, 1.0, 1.0), (0.5, 1.2, 0.5), (1.0, 0.8, 2.0))]
+    plant = PlantBatch([plant_model(rob, c) for c in changes],
+                       [plant_friction(setup.friction, c) for c in changes])
+    kw = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=None,
+              disturbance=sc.disturbance, wrap=rob.wrap_mask(), on_divergence="mark")
+
+    def batch_ctrl():
+        one = make("stsmc", rob, setup)
+        return type(one)(one.model, {g: np.tile(one.gains[g], (3, 1)) for g in one.gain_names})
+
+    normal = simulate(plant, batch_ctrl(), sc.reference, setup.q0, setup.v0, **kw)
+    sil = simulate(plant, batch_ctrl(), sc.reference, setup.q0, setup.v0, sil=folder, **kw)
+    assert sil.q.shape == (3, sc.reference.sample(np.arange(81) * sc.h)[0].shape[0], 3)
+    assert np.abs(sil.q - normal.q).max() <= 1e-9
+    assert np.abs(sil.q[1] - sil.q[2]).max() > 1e-3  # the plants differ

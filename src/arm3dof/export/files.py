@@ -160,7 +160,8 @@ Build: `cmake -S . -B build && cmake --build build` (a static library), or compi
 `arm3dof_controller.c` with any C99 compiler and link libm. The code allocates nothing and
 has no global state (one `arm3dof_state` per arm; calls on different states may run in
 parallel). C++17: `#include "arm3dof_controller.hpp"` gives `arm3dof::Controller`
-(`reset()`, `step(q, v, q_ref, v_ref, a_ref)` on `std::array`s). `manifest.json` names the robot's fingerprint, the law, gains and options.
+(`reset()`, `step(q, v, q_ref, v_ref, a_ref)` on `std::array`s). `manifest.json` names
+the robot's fingerprint, the law, gains and options.
 """
 
 
