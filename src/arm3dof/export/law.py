@@ -142,8 +142,9 @@ def export_law(ctrl: Controller, robot: Robot, h: float,
 
 
 def _header(law: ExportedLaw) -> str:
-    joints = ", ".join(law.joint_names)
-    states = ", ".join(law.state_names) or "none (x[0] is unused)"
+    joints = ", ".join(law.joint_names).replace("*/", "* /")
+    states = (", ".join(law.state_names) + ": ARM3DOF_NV values each, one after the other"
+              if law.state_names else "none: x[0] is unused")
     return f"""/* arm3dof_controller.h: the {law.name} law exported by arm3dof {__version__}.
  * Joints (ARM3DOF_NV, in the URDF's order): {joints}.
  * Units: q [rad], v [rad/s], a [rad/s^2], u [N m] (revolute joints). Gains, torque limits
@@ -197,7 +198,7 @@ def _source(law: ExportedLaw, body: str, gains: np.ndarray, x0: np.ndarray, cfg:
     init[:law.states] = x0
     return "\n".join([
         f"/* arm3dof_controller.c: the {law.name} law on {law.nv} joints, traced from its "
-        f"control() and\n * written as C99 by arm3dof {__version__}. Gains: {gain_doc}. */",
+        f"control() and\n * written as C99 by arm3dof {__version__}.\n * Gains: {gain_doc}. */",
         "#include <math.h>",
         '#include "arm3dof_controller.h"', "",
         "/* the gains, gain after gain, each ARM3DOF_NV values */",
