@@ -62,7 +62,8 @@ def both(law: str, rob, setup, folder: Path, **opts):
 
 
 CASES = ([("arm3dof", law, 1.0) for law in (*BUILTINS, PLUGIN)]
-         + [(arm, law, 0.3) for arm in ("ur5", "panda") for law in BUILTINS])
+         + [(arm, law, 0.3) for arm in ("ur5", "panda") for law in BUILTINS]
+         + [("kinova", "istsmc", 0.3)])  # continuous joints: the wrapped error
 
 
 @pytest.mark.parametrize(("arm", "law", "duration"), CASES,
