@@ -28,7 +28,7 @@ from arm3dof.app import exposure_warning, make_server
 from arm3dof.controllers import CONTROLLERS
 from arm3dof.controllers.gains import default_gains, load_gains
 from arm3dof.scenarios import resolve_scenario
-from arm3dof.tomlfile import read_toml
+from arm3dof.util.tomlfile import read_toml
 
 STSMC = "stsmc"
 

@@ -147,6 +147,7 @@ class AppAPI:
     def setup(self, body: Any) -> dict[str, Any]:
         """Slider ranges and presets for a robot, scenario and controller."""
         from ..controllers.gains import default_gains, tuning_bounds
+        from ..presets import preset_for
 
         req = self.request(body)
         robot, setup, cls = self.resolved(req)
@@ -154,8 +155,10 @@ class AppAPI:
         h = setup.scenario.h
         defaults = default_gains(cls, robot, setup.q0, h=h)
         presets: dict[str, dict[str, list[float]]] = {}
-        if cls.thesis_gains is not None and robot.is_thesis_arm():
-            presets["thesis"] = {g: _per_joint(v, n) for g, v in cls.thesis_gains.items()}
+        preset = preset_for(robot)
+        published = None if preset is None else preset.gains(cls.name)
+        if preset is not None and published is not None:
+            presets[preset.name] = {g: _per_joint(v, n) for g, v in published.items()}
         presets["defaults"] = {g: _per_joint(v, n) for g, v in defaults.items()}
         presets.update(self.tune_presets(cls, robot))
         lower, upper = tuning_bounds(cls, robot, setup.q0, h=h)
@@ -190,7 +193,7 @@ class AppAPI:
                      robot: Robot) -> dict[str, dict[str, list[float]]]:
         """The gains of each tune directory in ``runs_dir`` for ``cls`` on ``robot``."""
         from ..outputs.manifest import read_manifest
-        from ..tomlfile import read_toml
+        from ..util.tomlfile import read_toml
 
         out: dict[str, dict[str, list[float]]] = {}
         if not self.runs_dir.is_dir():

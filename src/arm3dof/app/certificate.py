@@ -5,7 +5,7 @@ The verdicts come from :func:`arm3dof.studies.certify.certify` (the same as
 M. Horn, Automatica 84, 2017) does not depend on the joint in the normalised plane
 ``α = b k1 / √L``, ``β = b k2 / L`` (L: the bound on |ρ̇| [rad/s³], b: the joint's input
 gain [1/(kg·m²)]): its boundary ``α_min(β)`` is computed once per process from
-:func:`arm3dof.supertwisting.half_turn_ratio` (stable iff the ratio is below 1) and mapped
+:func:`arm3dof.theory.supertwisting.half_turn_ratio` (stable iff the ratio is below 1) and mapped
 to each joint's gains, ``k1 = α √L / b``, ``k2 = β L / b``.
 """
 
@@ -31,7 +31,7 @@ _cache_lock = threading.Lock()
 
 def _alpha_min(beta: float) -> float:
     """The smallest α with ``half_turn_ratio(α, β) < 1``, by bisection on log α."""
-    from ..supertwisting import half_turn_ratio
+    from ..theory.supertwisting import half_turn_ratio
 
     lo, hi = math.log(1e-2), math.log(1e2)
     if half_turn_ratio(math.exp(hi), beta) >= 1.0:

@@ -41,6 +41,11 @@ COMMANDS: tuple[tuple[str, str, dict[str, str]], ...] = (
     ("identify", "add_parser", {
         "identify": "identify the arm's dynamic model from a run or a recorded CSV",
         "excite": "write an excitation scenario for identification"}),
+    ("export", "add_parser", {"export": "export a controller as a self-contained C99 library"}),
+    ("realtime", "add_parser", {
+        "realtime": "rehearse an exported controller in a fixed-rate real-time loop"}),
+    ("app", "add_parser", {
+        "app": "serve an interactive page: drag a gain, see the arm re-simulate"}),
     ("report", "add_parser", {"report": "write report.html for a run directory"}),
     ("robots", "add_parsers", {
         "robots": "list the robots --robot accepts",

@@ -20,8 +20,8 @@ import numpy as np
 
 from ..exceptions import ConfigError
 from ..model.plant import AbaKernel
-from ..result import SimResult
 from .problem import Problem, raise_diverged, result_of
+from .result import SimResult
 
 __all__ = ["run"]
 
