@@ -99,8 +99,7 @@ def test_simulate_gives_the_numbers_of_run_experiment(server, robot, case):
 
 def test_the_thesis_step_carries_its_reported_figures_and_the_zoom(server):
     _, out, _ = call(server, "/api/simulate", {"gains": "thesis"})
-    assert out["reported"]["metrics"]["settling_time"] == \
-        list(CONTROLLERS[STSMC].thesis_step[j][1] for j in range(3))
+    assert out["reported"]["metrics"]["settling_time"] == [0.2051, 0.5095, 0.2683]  # Table 5.4
     assert out["zoom"] is not None and 0 < out["zoom"][1] < out["t"][-1]
 
 
