@@ -40,7 +40,7 @@ def test_sanitizers_find_nothing(tmp_path, arm, law, duration):
     software-in-the-loop one."""
     rob, setup = setup_for(arm, "disturbance", duration=duration)
     folder = export_to(tmp_path / "ctrl", law, rob, setup)
-    _, t, kw = inputs(folder, rob, "disturbance", duration)
+    _, t, kw = inputs(folder, setup)
     rec = rehearse(folder, period_s=0.0, flags=SANITIZE, **kw)
     assert rec.q.shape == (t.size, rob.nv)
     _, sil = both(law, rob, setup, folder)

@@ -56,6 +56,7 @@ def _realtime(args: argparse.Namespace) -> int:
     from ..export.law import ExportError
     from ..export.realtime import inputs, rehearse
     from ..outputs.rundir import claim_out_dir
+    from ..scenarios import load_scenario, resolve_scenario
     from ..version import __version__
 
     meta = read_manifest(args.dir)
@@ -63,7 +64,9 @@ def _realtime(args: argparse.Namespace) -> int:
         args.robot = meta["robot"]["name"]
     robot = load_robot_from(args)
     h = float(meta["h"])
-    sc, t, kw = inputs(args.dir, robot, args.scenario, args.duration)
+    setup = resolve_scenario(robot, load_scenario(args.scenario).with_options(
+        h=h, duration=args.duration), None)
+    sc, t, kw = inputs(args.dir, setup)
     q_ref, steps = kw["q_ref"], t.size - 1
     rate = args.rate if args.rate is not None else 1.0 / h
     if not rate > 0:

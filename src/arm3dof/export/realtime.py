@@ -171,11 +171,10 @@ def timing_of(wake: np.ndarray, compute: np.ndarray, plant: np.ndarray,
                   missed=missed, steps=steps)
 
 
-def inputs(folder: Path, robot: Any, scenario: str, duration: float | None = None,
-           ) -> tuple[Any, np.ndarray, dict[str, Any]]:
-    """``(scenario, t, kwargs of rehearse)`` for ``folder``'s controller on ``robot`` (its
-    fingerprint checked) in ``scenario`` at the exported period, ``duration`` [s] or the
-    scenario's; the plant is the scenario's (friction, mismatch, disturbance).
+def inputs(folder: Path, setup: Any) -> tuple[Any, np.ndarray, dict[str, Any]]:
+    """``(scenario, t, kwargs of rehearse)`` for ``folder``'s controller on ``setup`` (a
+    :class:`~arm3dof.scenarios.ResolvedScenario` at the exported period: its robot's
+    fingerprint checked); the plant is the scenario's (friction, mismatch, disturbance).
 
     Raises:
         ExportError: another robot, or a scenario with an actuator lag or a sensor model.
@@ -183,14 +182,12 @@ def inputs(folder: Path, robot: Any, scenario: str, duration: float | None = Non
     from ..model.dynamics import Dynamics
     from ..native.loop import _friction, _params, _structure
     from ..robots.fingerprint import fingerprint_digest
-    from ..scenarios import load_scenario, resolve_scenario
     from .files import read_manifest
     from .plant import plant_source
 
     meta = read_manifest(folder)
     h = float(meta["h"])
-    setup = resolve_scenario(robot, load_scenario(scenario).with_options(
-        h=h, duration=duration), None)
+    robot = setup.robot
     sc = setup.scenario
     if sc.actuator is not None or sc.sensor is not None:
         raise ExportError(f"{sc.name} has an actuator lag or a sensor model; the real-time "

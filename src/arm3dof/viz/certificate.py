@@ -12,14 +12,17 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..studies.certify import Certificate, JointCertificate
 from ..theory.supertwisting import CONDITIONS, half_turn_ratio
 from .plots import save_figure
+
+if TYPE_CHECKING:  # the study's result types, for annotations only (viz sits below studies)
+    from ..studies.certify import Certificate, JointCertificate
 
 __all__ = ["plot_certificate", "write_certificate_figures"]
 
