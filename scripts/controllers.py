@@ -125,7 +125,7 @@ def section_laws() -> list[str]:
 def section_setup(study: Study) -> list[str]:
     return [
         "## Setup\n",
-        "The thesis arm (SPEC §1), its step (θ(0) = [5, 1, 1] → [6, 2, 3] rad, friction on, "
+        "The thesis arm (docs/model.md), its step (θ(0) = [5, 1, 1] → [6, 2, 3] rad, friction on, "
         "10 s), its disturbance scenario (10 N·m pulse from 2.0 to 2.5 s plus 0.1 N·m "
         "noise) and a payload at the tool from 0 to 5 kg on the step (the plant changes, "
         "the controllers keep the nominal model). RK4, one step per control period, at "

@@ -13,7 +13,7 @@ from arm3dof.model.dynamics import Dynamics
 from arm3dof.robots import load_robot
 from arm3dof.thesis import analytic
 
-TOL = 1e-10  # relative, SPEC/issue 2
+TOL = 1e-10  # relative
 
 
 def rel_close(actual: np.ndarray, desired: np.ndarray, rtol: float = TOL) -> None:
@@ -131,7 +131,7 @@ def test_mdot_minus_2c_is_skew_on_erd_arms(erd_robot):
 
 
 def test_polarisation_matches_coriolis_matrix(thesis_arm, states):
-    """DESIGN.md: [h(q, v+w) − h(q, v−w)]/4 = computeCoriolisMatrix(q, v) · w."""
+    """Dynamics.coriolis_times: [h(q, v+w) − h(q, v−w)]/4 = computeCoriolisMatrix(q, v) · w."""
     dyn = Dynamics(thesis_arm.robot)
     q, v, w = states.q, states.v, states.w
     rel_close(dyn.coriolis_times(q, v, w), mv(dyn.coriolis_matrix(q, v), w))

@@ -2,7 +2,7 @@
 implicit super-twisting (ISTSMC).
 
 Each law against torques computed by hand at fixed states (the thesis arm's closed-form
-M, C, G of SPEC §2, not Pinocchio, and not through the simulator); the implicit step's
+M, C, G of docs/model.md, not Pinocchio, and not through the simulator); the implicit step's
 set-valued equation; a step converging on the thesis arm and on UR5; the implicit law at
 h = 0.05 s, where the explicit one diverges, and its joint-1 overshoot at h = 0.01 s against
 the explicit law's at h = 0.001 s; every command (run, compare, tune, sweep) taking each name.

@@ -1,5 +1,5 @@
 """Scenarios and gain presets: every shipped scenario loads and simulates, their contents
-follow SPEC §5, unknown keys anywhere and malformed TOML are ConfigErrors, user files by
+follow docs/model.md, unknown keys anywhere and malformed TOML are ConfigErrors, user files by
 path, command-line overrides."""
 
 from __future__ import annotations
