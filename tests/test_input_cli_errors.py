@@ -267,5 +267,5 @@ def test_usage_error_through_the_real_entry_point(tmp_path):
     assert proc.returncode == 3
     assert proc.stderr.strip().splitlines() == [
         "arm3dof: error: unknown scenario 'stepp'. Did you mean 'step'? Valid scenarios: "
-        "disturbance, lag, openloop, ramp, setpoint, sine, step"]
+        "disturbance, excite, lag, openloop, ramp, setpoint, sine, step"]
     assert list(tmp_path.iterdir()) == []

@@ -76,7 +76,7 @@ def test_thesis_preset_fits_the_laws_it_names():
         assert set(PRESET.gains(name) or {}) == set(cls.gain_names), name
         lower, upper = c.bounds  # type: ignore[misc]
         assert len(lower) == len(upper) == cls.vector_size(3, per_joint=False), name
-        assert c.shared is cls.shared_vector, name
+        assert c.shared is cls.schema.shared_vector, name
         if c.pso:
             assert c.pso["iterations"] == cls.iterations, name
             assert c.pso["cost_weight"] == cls.cost_weight, name
