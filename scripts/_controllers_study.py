@@ -125,9 +125,9 @@ BY_PATH = "panda (URDF by path)"
 
 def load_arm(arm: str) -> Any:
     if arm == BY_PATH:
-        from arm3dof.robots.catalog import _erd_robots_dir
+        from arm3dof.robots.catalog import erd_robots_dir
 
-        root = _erd_robots_dir()
+        root = erd_robots_dir()
         return load_robot(urdf=root / "panda_description/urdf/panda.urdf",
                           package_dirs=[root])
     return load_robot(arm)

@@ -218,9 +218,9 @@ def test_a_panda_urdf_loaded_as_a_user_would_is_warned_about_and_ctc_settles_it(
     where joints 1 and 3 are coaxial: under diagonal gains the slowest mode decays at about
     0.3 1/s at h = 0.01 s. Every diagonal law is warned about; computed torque settles; at
     h = 0.002 s the same defaults settle too."""
-    from arm3dof.robots.catalog import _erd_robots_dir
+    from arm3dof.robots.catalog import erd_robots_dir
 
-    root = _erd_robots_dir()
+    root = erd_robots_dir()
     panda = load_robot(urdf=root / "panda_description/urdf/panda.urdf", package_dirs=[root])
     assert panda.nv == 8  # the second finger mimics the first: locked by default
     sc = load_scenario("step").for_robot(panda)

@@ -13,7 +13,7 @@ import pytest
 from _urdfs import STL, deep_xml, joint, link, mesh_visual, one_link, refused, robot, write
 from arm3dof.exceptions import ConfigError, InvalidURDF
 from arm3dof.robots import load_robot
-from arm3dof.robots.catalog import _erd_robots_dir
+from arm3dof.robots.catalog import erd_robots_dir
 from arm3dof.robots.files import MAX_MESH_BYTES
 from arm3dof.robots.urdf import (
     MAX_LINKS,
@@ -219,7 +219,7 @@ def test_package_dir_must_exist(tmp_path):
 
 def test_example_robot_data_by_path():
     """An example-robot-data URDF loaded by path finds its own package (package.xml)."""
-    path = _erd_robots_dir() / "ur_description/urdf/ur5_robot.urdf"
+    path = erd_robots_dir() / "ur_description/urdf/ur5_robot.urdf"
     by_path, by_name = load_robot(urdf=path), load_robot("ur5")
     assert by_path.package_dirs == by_name.package_dirs
     assert [v.mesh for v in by_path.visuals] == [v.mesh for v in by_name.visuals]
@@ -241,7 +241,7 @@ def test_every_example_robot_data_urdf_loads_or_is_refused_for_a_reason():
     ships (69: arms, hands, humanoids, quadrupeds, TIAGo dual with 101 joints) loads by
     path (its mimic joints locked), except the few refused on purpose (and trees with only
     fixed joints)."""
-    files = sorted(_erd_robots_dir().rglob("*.urdf"))
+    files = sorted(erd_robots_dir().rglob("*.urdf"))
     assert len(files) > 50
     loaded = 0
     for p in files:

@@ -17,6 +17,7 @@ __all__ = [
     "ERD_SRDF",
     "available_robots",
     "bundled_urdf_dir",
+    "erd_robots_dir",
 ]
 
 #: Bundled robots: name -> file under ``urdf/``.
@@ -69,7 +70,7 @@ def _bundled_by_path() -> dict[Path, str]:
     return {(d / f).resolve(): n for n, f in BUNDLED_ROBOTS.items()}
 
 
-def _erd_robots_dir() -> Path | None:
+def erd_robots_dir() -> Path | None:
     """example-robot-data's ``robots`` directory, wherever the installed package put it."""
     roots = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"], sys.prefix]
     roots += list(site.getsitepackages()) + [site.getusersitepackages()]

@@ -62,9 +62,9 @@ from .catalog import (
     ERD_ROBOTS,
     ERD_SRDF,
     _bundled_by_path,
-    _erd_robots_dir,
     available_robots,
     bundled_urdf_dir,
+    erd_robots_dir,
 )
 from .files import _MeshResolver, _resolve_files
 from .robot import Robot
@@ -151,7 +151,7 @@ def load_robot(
         if name in BUNDLED_ROBOTS:
             path = bundled_urdf_dir() / BUNDLED_ROBOTS[name]
         elif name in ERD_ROBOTS:
-            robots_dir = _erd_robots_dir()
+            robots_dir = erd_robots_dir()
             if robots_dir is None:
                 raise InvalidURDF(
                     f"robot {name!r} comes from example-robot-data, which is not installed"
