@@ -17,6 +17,7 @@ from ..presets import preset_for
 from ..studies.certify import Certificate, CertificatePlan, Verdict, plan_certificate
 from .common import (
     add_controller_options,
+    add_engine_arguments,
     add_robot_arguments,
     add_time_options,
     controller_options,
@@ -24,6 +25,7 @@ from .common import (
     load_robot_from,
     load_scenario_from,
     seed,
+    with_engine,
 )
 
 __all__ = ["add_parser", "certificate_table", "certify_manifest"]
@@ -78,7 +80,7 @@ def certify_manifest(plan: CertificatePlan, command: Sequence[str]) -> dict[str,
 
 def cmd_certify(args: argparse.Namespace) -> int:
     robot = load_robot_from(args)
-    scenario = load_scenario_from(args, args.scenario)
+    scenario = with_engine(load_scenario_from(args, args.scenario), args)
     cls = get_controller(args.controller)
     out = choose_out_dir(args.out, f"certify-{cls.name}-{scenario.name}", args.force)
     plan = plan_certificate(robot, scenario, cls, args.gains, samples=args.samples,
@@ -156,4 +158,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     add_time_options(p)
     add_controller_options(p)
+    add_engine_arguments(p)
     p.set_defaults(func=cmd_certify)

@@ -19,6 +19,7 @@ from ..exceptions import ConfigError
 __all__ = [
     "Progress",
     "add_controller_options",
+    "add_engine_arguments",
     "add_mismatch_arguments",
     "add_robot_arguments",
     "add_time_options",
@@ -36,6 +37,7 @@ __all__ = [
     "reported_controllers",
     "seed",
     "warn_unused_options",
+    "with_engine",
 ]
 
 
@@ -276,10 +278,65 @@ def add_mismatch_arguments(parser: argparse.ArgumentParser) -> None:
                    help="multiply the friction coefficients by F (default 1)")
 
 
+    add_engine_arguments(parser)
+
+
+def _per_joint(text: str) -> float | tuple[float, ...]:
+    values = tuple(nonneg_float(x) for x in text.split(",") if x.strip())
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0 or one per joint, got "
+                                         f"{text!r}")
+    return values[0] if len(values) == 1 else values
+
+
+#: The engine options' destinations, as ``[plant]`` keys.
+_ENGINE_KEYS = ("engine", "armature", "damping", "frictionloss", "limits", "motor_lag")
+
+
+def add_engine_arguments(parser: argparse.ArgumentParser) -> None:
+    """The plant's engine and what MuJoCo adds (they override the ``[plant]`` table's
+    ``engine`` and MuJoCo keys; docs/mujoco.md)."""
+    g = parser.add_argument_group(
+        "plant engine", "the physics engine of the plant; the MuJoCo plant can add what the "
+        "rigid-body model leaves out (pip install \"arm3dof[mujoco]\")")
+    g.add_argument("--plant", dest="engine", type=choice(("pinocchio", "mujoco")),
+                   metavar="ENGINE", help="pinocchio (default) or mujoco")
+    g.add_argument("--armature", type=_per_joint, metavar="A|A1,A2,..",
+                   help="MuJoCo: reflected rotor inertia per joint [kg·m²]")
+    g.add_argument("--damping", type=_per_joint, metavar="D|D1,D2,..",
+                   help="MuJoCo: joint viscous damping [N·m·s/rad]")
+    g.add_argument("--frictionloss", type=_per_joint, metavar="F|F1,F2,..",
+                   help="MuJoCo: dry friction as a constraint [N·m]")
+    g.add_argument("--joint-limits", dest="limits", action="store_const", const=True,
+                   help="MuJoCo: the URDF's joint limits as constraints")
+    g.add_argument("--motor-lag", dest="motor_lag", type=nonneg_float, metavar="S",
+                   help="MuJoCo: a first-order motor lag [s]")
+
+
 def plant_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The plant-change options given (for :func:`~arm3dof.scenarios.resolve_scenario`)."""
+    """The plant-change options given (for :func:`~arm3dof.scenarios.resolve_scenario`),
+    the engine's among them."""
     return {k: getattr(args, k, None) for k in
-            ("payload", "payload_inertia", "mass_scale", "friction_scale")}
+            ("payload", "payload_inertia", "mass_scale", "friction_scale", *_ENGINE_KEYS)}
+
+
+def with_engine(scenario: Any, args: argparse.Namespace) -> Any:
+    """``scenario`` with ``--plant`` and the MuJoCo options laid over its ``[plant]`` table
+    (for the commands that draw their plants, sweep and certify; checked now).
+
+    Raises:
+        ConfigError: a MuJoCo option with the Pinocchio plant, or a bad value.
+    """
+    from dataclasses import replace
+
+    from ..model.mismatch import parse_plant_table
+
+    given = {k: v for k in _ENGINE_KEYS if (v := getattr(args, k, None)) is not None}
+    if not given:
+        return scenario
+    table = {**(scenario.data.get("plant") or {}), **given}
+    parse_plant_table(table)
+    return replace(scenario, data={**scenario.data, "plant": table})
 
 
 # -- progress -----------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from ..studies import sweep as sweep_study
 from .common import (
     Progress,
     add_controller_options,
+    add_engine_arguments,
     add_robot_arguments,
     add_time_options,
     controller_classes,
@@ -27,6 +28,7 @@ from .common import (
     reported_controllers,
     seed,
     warn_unused_options,
+    with_engine,
 )
 from .tables import sweep_table
 
@@ -103,6 +105,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="friction scale ~ LogUniform[LO, HI] (default 0.5,2)")
     add_time_options(p)
     add_controller_options(p)
+    add_engine_arguments(p)
     p.set_defaults(func=cmd_sweep)
     return p
 
@@ -123,7 +126,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         out, lock = claim_out_dir(args.resume, "", resume=True)
     else:
         robot = load_robot_from(args)
-        scenario = load_scenario_from(args, args.scenario)
+        scenario = with_engine(load_scenario_from(args, args.scenario), args)
         classes = controller_classes(args.controllers or reported_controllers())
         warn_unused_options(args, classes)
         dist = sweep_study.Distributions(payload_max=args.payload_max,

@@ -17,23 +17,33 @@ the changed friction, and :func:`parse_plant_table` reads a scenario's ``[plant]
     payload_inertia = [0.01, 0.01, 0.01]   # [kg·m²]: scalar, 3 principal moments or 3×3
     mass_scale = 1.1              # all link masses × 1.1
     friction_scale = 2.0          # Fv and Fs × 2
+    engine = "mujoco"             # the plant on MuJoCo (default "pinocchio")
+    armature = 0.05               # MuJoCo-only keys: docs/mujoco.md
+
+The engine (``"pinocchio"``, the default, or ``"mujoco"``: :mod:`arm3dof.engines.mujoco`)
+and the MuJoCo-only keys (:data:`~arm3dof.engines.mujoco_options.MUJOCO_KEYS`: armature,
+damping, frictionloss, limits, motor_lag, coulomb) travel with the change; the Pinocchio
+engine refuses those keys.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..engines.mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 from ..exceptions import ConfigError
 from ..robots import Robot
 from .perturbations import Friction
 
 __all__ = [
+    "ENGINES",
     "PLANT_KEYS",
     "PlantChange",
     "parse_plant_table",
@@ -42,7 +52,10 @@ __all__ = [
 ]
 
 #: Keys of a scenario's ``[plant]`` table.
-PLANT_KEYS = ("payload", "payload_inertia", "mass_scale", "friction_scale")
+PLANT_KEYS = ("payload", "payload_inertia", "mass_scale", "friction_scale", "engine",
+              *MUJOCO_KEYS)
+#: The plant's physics engines: the package's own Pinocchio plant, or MuJoCo.
+ENGINES = ("pinocchio", "mujoco")
 
 
 def _finite(x: Any, what: str) -> float:
@@ -107,6 +120,11 @@ class PlantChange:
         mass_scale: factor on every link's mass and rotational inertia, > 0 (centre of
             mass unchanged; the payload is not scaled).
         friction_scale: factor on the viscous and Coulomb friction coefficients, >= 0.
+        engine: the plant's physics engine, ``"pinocchio"`` (the package's RK4 over
+            Pinocchio's ABA) or ``"mujoco"`` (:func:`arm3dof.engines.mujoco.simulate_mujoco`).
+        armature, damping, frictionloss, limits, motor_lag, coulomb: what the MuJoCo plant
+            adds (:class:`~arm3dof.engines.mujoco_options.MujocoOptions`; None: not given,
+            MuJoCo's default); refused with the Pinocchio engine.
 
     Raises:
         ConfigError: a value outside the ranges above (the message names it).
@@ -116,8 +134,24 @@ class PlantChange:
     payload_inertia: float | tuple[float, ...] | tuple[tuple[float, ...], ...] | None = None
     mass_scale: float = 1.0
     friction_scale: float = 1.0
+    engine: str = "pinocchio"
+    armature: float | tuple[float, ...] | None = None
+    damping: float | tuple[float, ...] | None = None
+    frictionloss: float | tuple[float, ...] | None = None
+    limits: bool | None = None
+    motor_lag: float | None = None
+    coulomb: str | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.engine, str) or self.engine not in ENGINES:
+            raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got "
+                              f"{self.engine!r}")
+        if self.engine == "mujoco" and importlib.util.find_spec("mujoco") is None:
+            raise ConfigError('engine = "mujoco" needs MuJoCo: pip install "arm3dof[mujoco]"')
+        given = self._mujoco_given()
+        opts = parse_mujoco_keys(given, self.engine)  # refuses them on the Pinocchio plant
+        for k in given:  # normalised (per-joint values as tuples), still hashable
+            object.__setattr__(self, k, getattr(opts, k))
         payload = _finite(self.payload, "payload [kg]")
         if payload < 0:
             raise ConfigError(f"payload must be >= 0 kg, got {payload}")
@@ -144,10 +178,46 @@ class PlantChange:
                 value = float(value)
             object.__setattr__(self, "payload_inertia", value)
 
+    def _mujoco_given(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in MUJOCO_KEYS if getattr(self, k) is not None}
+
+    @property
+    def mujoco(self) -> MujocoOptions | None:
+        """What the MuJoCo plant adds (its options), or None on the Pinocchio plant."""
+        if self.engine != "mujoco":
+            return None
+        return MujocoOptions(**self._mujoco_given())
+
+    def engine_words(self) -> str:
+        """The engine and its options in words ("" on the Pinocchio plant), e.g.
+        ``MuJoCo (armature 0.05 kg·m², motor lag 5 ms)``."""
+        if self.engine != "mujoco":
+            return ""
+        units = {"armature": "kg·m²", "damping": "N·m·s/rad", "frictionloss": "N·m"}
+        words = []
+        for k, v in self._mujoco_given().items():
+            if k in units:
+                text = (f"{v:g}" if isinstance(v, float)
+                        else "[" + ", ".join(f"{x:g}" for x in v) + "]")
+                words.append(f"{k} {text} {units[k]}")
+            elif k == "limits":
+                words.append("joint limits" if v else "no joint limits")
+            elif k == "motor_lag":
+                words.append(f"motor lag {v * 1e3:g} ms")
+            else:
+                words.append(f"Coulomb friction per {v}")
+        return "MuJoCo" + (f" ({', '.join(words)})" if words else "")
+
+    def with_engine_of(self, other: PlantChange) -> PlantChange:
+        """This change on ``other``'s engine, with ``other``'s MuJoCo keys."""
+        return replace(self, engine=other.engine,
+                       **{k: getattr(other, k) for k in MUJOCO_KEYS})
+
     @property
     def is_nominal(self) -> bool:
-        """True if the plant is the nominal model (nothing changed)."""
-        return (self.payload == 0 and self.mass_scale == 1.0 and self.friction_scale == 1.0
+        """True if the plant is the nominal model (nothing changed, the Pinocchio engine)."""
+        return (self.engine == "pinocchio" and self.payload == 0 and self.mass_scale == 1.0
+                and self.friction_scale == 1.0
                 and (self.payload_inertia is None
                      or not np.any(_inertia_matrix(self.payload_inertia))))
 
@@ -163,6 +233,10 @@ class PlantChange:
                                "friction_scale": self.friction_scale}
         if self.payload_inertia is not None:
             out["payload_inertia"] = np.asarray(self.payload_inertia, dtype=float).tolist()
+        if self.engine != "pinocchio":  # the Pinocchio plant's table stays as it was
+            out["engine"] = self.engine
+            for k, v in self._mujoco_given().items():
+                out[k] = list(v) if isinstance(v, tuple) else v
         return out
 
 
@@ -170,10 +244,12 @@ def parse_plant_table(table: Mapping[str, Any] | None) -> PlantChange:
     """A :class:`PlantChange` from a scenario's ``[plant]`` table (None: no change).
 
     Keys: ``payload`` [kg], ``payload_inertia`` [kg·m²], ``mass_scale``,
-    ``friction_scale``; all optional.
+    ``friction_scale``, ``engine`` and the MuJoCo-only keys
+    (:data:`~arm3dof.engines.mujoco_options.MUJOCO_KEYS`); all optional.
 
     Raises:
-        ConfigError: not a table, an unknown key, or a value out of range.
+        ConfigError: not a table, an unknown key, a value out of range, or a MuJoCo-only
+            key with the Pinocchio engine.
     """
     if table is None:
         return PlantChange()
@@ -187,6 +263,8 @@ def parse_plant_table(table: Mapping[str, Any] | None) -> PlantChange:
         payload_inertia=table.get("payload_inertia"),
         mass_scale=table.get("mass_scale", 1.0),
         friction_scale=table.get("friction_scale", 1.0),
+        engine=table.get("engine", "pinocchio"),
+        **{k: table[k] for k in MUJOCO_KEYS if k in table},
     )
 
 

@@ -22,16 +22,25 @@ same problem asking for J only. The result records the backend that ran and, whe
 native loop did not, why (``SimResult.backend``, ``backend_note``). Which paths give the
 same bytes: the same inputs on the same backend give the same bytes (any batch, any
 threads); the two backends agree to rounding only.
+
+A third path integrates the plant with another engine: ``engine="mujoco"`` hands the same
+arguments to :func:`arm3dof.engines.mujoco.simulate_mujoco` (MuJoCo's RK4, with what
+:class:`~arm3dof.engines.mujoco_options.MujocoOptions` adds; ``SimResult.backend`` is
+``"mujoco"``; docs/mujoco.md). :func:`simulate_cost` has no MuJoCo path: it returns None
+there, and the caller simulates and takes J of the result.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
 from ..controllers.base import Controller
+from ..engines.mujoco_options import MujocoOptions
+from ..exceptions import ConfigError
 from ..model.perturbations import Disturbance, Friction
 from ..model.plant import Plant
 from . import native_backend, numpy_backend
@@ -88,6 +97,8 @@ def simulate(
     sensor: Sensor | None = None,
     threads: int | None = None,
     sil: str | Path | None = None,
+    engine: str = "pinocchio",
+    mujoco: MujocoOptions | None = None,
 ) -> SimResult:
     """Simulate ``controller.batch`` closed-loop runs of ``plant`` from ``q0, v0``.
 
@@ -127,11 +138,26 @@ def simulate(
             more than the runs).
         sil: an export directory (``arm3dof export``): its C runs in place of the law,
             software in the loop (:mod:`.sil_backend`; ``backend`` is then not used).
+        engine: the plant's physics engine: ``"pinocchio"`` (the backends above) or
+            ``"mujoco"`` (:func:`arm3dof.engines.mujoco.simulate_mujoco`, needs ``pip
+            install "arm3dof[mujoco]"``; ``backend`` must be ``"auto"``, no ``sil``;
+            ``threads``: MuJoCo models stepped in parallel, None: one).
+        mujoco: what the MuJoCo plant adds (armature, damping, dry friction, joint limits,
+            motor lag; None: nothing); only with ``engine="mujoco"``.
 
     Raises:
         Diverged: a run diverged and ``on_divergence`` says raise.
-        ConfigError: inconsistent times or shapes.
+        ConfigError: inconsistent times or shapes, or an engine that cannot take the options.
     """
+    if _check_engine(engine, mujoco, backend, sil):
+        from ..engines.mujoco.loop import simulate_mujoco
+
+        res = simulate_mujoco(plant, controller, reference, q0, v0, duration=duration, h=h,
+                              substeps=substeps, friction=friction, disturbance=disturbance,
+                              max_speed=max_speed, on_divergence=on_divergence, wrap=wrap,
+                              scenario=scenario, joint_names=joint_names, actuator=actuator,
+                              sensor=sensor, threads=threads, options=mujoco)
+        return replace(res, backend="mujoco")
     p = make_problem(plant, controller, reference, q0, v0, duration=duration, h=h,
                      substeps=substeps, friction=friction, disturbance=disturbance,
                      max_speed=max_speed, on_divergence=on_divergence, backend=backend,
@@ -148,13 +174,31 @@ def simulate(
     return numpy_backend.run(p, aba, why)
 
 
+def _check_engine(engine: str, mujoco: MujocoOptions | None, backend: str,
+                  sil: str | Path | None) -> bool:
+    """True for the MuJoCo plant; refuses what that engine cannot take, in one line."""
+    if engine == "pinocchio":
+        if mujoco is not None:
+            raise ConfigError('MuJoCo options need engine="mujoco" (pip install '
+                              '"arm3dof[mujoco]"); the pinocchio plant does not take them')
+        return False
+    if engine != "mujoco":
+        raise ConfigError(f"engine must be pinocchio or mujoco, got {engine!r}")
+    if backend != "auto":
+        raise ConfigError(f"backend={backend!r} is a path of the pinocchio plant; the "
+                          "MuJoCo plant has its own loop (leave backend='auto')")
+    if sil is not None:
+        raise ConfigError("software in the loop (sil) runs on the pinocchio plant only")
+    return True
+
+
 def simulate_cost(
     plant: Plant, controller: Controller, reference: Reference, q0: np.ndarray,
     v0: np.ndarray | None = None, *, w: float, duration: float = 10.0, h: float = 0.01,
     substeps: int = 1, friction: Friction | None = None,
     disturbance: Disturbance | None = None, max_speed: float = 1e3,
     backend: Literal["auto", "numpy", "native"] = "auto", wrap: np.ndarray | None = None,
-    threads: int | None = None,
+    threads: int | None = None, engine: str = "pinocchio", mujoco: MujocoOptions | None = None,
 ) -> np.ndarray | None:
     """The cost J (4.25) of every run, from the native loop without recording anything.
 
@@ -162,9 +206,9 @@ def simulate_cost(
     is J's torque weight. The problem is checked as :func:`simulate` checks it. Returns None
     where only the NumPy path can take the problem (see :mod:`arm3dof.native.loop`): the
     caller then simulates and takes :func:`arm3dof.analysis.metrics.cost_j` of the result, which is
-    what this computes.
+    what this computes. On the MuJoCo plant (``engine="mujoco"``) it always returns None.
     """
-    if backend == "numpy":
+    if _check_engine(engine, mujoco, backend, None) or backend == "numpy":
         return None
     p = make_problem(plant, controller, reference, q0, v0, duration=duration, h=h,
                      substeps=substeps, friction=friction, disturbance=disturbance,

@@ -24,6 +24,11 @@ conditions that ask for large gains). A certificate built on an estimated ``L`` 
 every possible one; with ``tanh``/``sat`` switching it describes the law outside its
 boundary layer.
 
+On the MuJoCo plant (``engine = "mujoco"`` in ``[plant]``, ``--plant mujoco``) the runs are
+MuJoCo's, and ``φ``, ``b`` are still evaluated from the rigid-body model along them: what
+MuJoCo adds (armature, damping, dry friction, limits, a motor lag) appears in the recorded
+states, not in ``b`` (docs/mujoco.md).
+
 **SMC's reaching condition** ``b̲ η > max |φ|`` is checked the same way for a law with a
 reaching gain.
 
@@ -314,16 +319,19 @@ def _run(plan: CertificatePlan) -> Certificate:
     nominal = Dynamics(robot)
     phis, bs, diverged = [], [], 0
     seen: list[dict[str, np.ndarray]] = []
+    engine = plan.setup.plant  # every sampled plant on the scenario's engine
     for change in changes:
-        run = resolve_scenario(robot, sc, change)
+        run = resolve_scenario(robot, sc, change.with_engine_of(engine))
         plant = nominal if run.plant_model is None else Dynamics(run.plant_model)
         ctrl = controller(nominal, table, **opts)
         if theory.adaptive:
             _observe(ctrl, seen)
         res = simulate(plant, ctrl, sc.reference, run.q0, run.v0, duration=sc.duration, h=sc.h,
                        substeps=sc.substeps, friction=run.friction, disturbance=sc.disturbance,
-                       on_divergence="mark", backend="numpy", wrap=robot.wrap_mask(),
-                       actuator=sc.actuator, sensor=sc.sensor)
+                       on_divergence="mark", wrap=robot.wrap_mask(),
+                       backend="numpy" if engine.engine == "pinocchio" else "auto",
+                       actuator=sc.actuator, sensor=sc.sensor, engine=engine.engine,
+                       mujoco=engine.mujoco)
         diverged += int(res.diverged[0])
         tau_d = (sc.disturbance.sample(res.t, robot.nv)
                  if sc.disturbance is not None and sc.disturbance.active else None)

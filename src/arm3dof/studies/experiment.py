@@ -164,6 +164,7 @@ def run_experiment(
             scenario=sc.name, joint_names=tuple(robot.joint_names),
             backend=backend,  # type: ignore[arg-type]
             actuator=sc.actuator, sensor=sc.sensor, sil=sil,
+            engine=setup.plant.engine, mujoco=setup.plant.mujoco,
         )
         results[name] = res
         metrics[name] = run_metrics(res, w=cls.cost_weight)

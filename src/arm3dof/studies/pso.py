@@ -165,9 +165,13 @@ class Objective:
         k = len(self.plants)
         sc = self.scenario
         plant = self._plant_batch(particles) if k else self.plant
-        kwargs = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps,
-                      friction=None if k else self.setup.friction, disturbance=sc.disturbance,
-                      backend=self.backend, wrap=self.wrap, threads=self.threads)
+        kwargs: dict[str, Any] = dict(
+            duration=sc.duration, h=sc.h, substeps=sc.substeps,
+            friction=None if k else self.setup.friction, disturbance=sc.disturbance,
+            backend=self.backend, wrap=self.wrap, threads=self.threads)
+        if self.setup.plant.engine != "pinocchio":  # simulate_cost has no MuJoCo path: J
+            kwargs.update(engine=self.setup.plant.engine,  # from simulate + cost_j
+                          mujoco=self.setup.plant.mujoco)
         return ctrl, plant, kwargs
 
     def _simulate(self, ctrl: Controller, plant: Any, kwargs: dict[str, Any]) -> SwarmRun:

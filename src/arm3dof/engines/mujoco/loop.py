@@ -57,8 +57,8 @@ from ...controllers.base import Controller
 from ...exceptions import ConfigError, Diverged
 from ...model.perturbations import Disturbance, Friction
 from ...robots import Robot
-from ...simulate import check_batch, check_substeps, control_steps
 from ...simulate.actuator import Actuator
+from ...simulate.problem import check_batch, check_substeps, control_steps
 from ...simulate.references import Reference
 from ...simulate.result import SimResult
 from ...simulate.sensor import Sensor

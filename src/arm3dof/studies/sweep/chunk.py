@@ -21,7 +21,7 @@ from ...analysis.metrics import cost_j, iae, last_step_start, step_info_batch
 from ...controllers import get_controller
 from ...exceptions import ConfigError
 from ...model.batch import PlantBatch
-from ...model.mismatch import plant_friction, plant_model
+from ...model.mismatch import parse_plant_table, plant_friction, plant_model
 from ...model.perturbations import BatchDisturbance
 from ...robots.robot import Robot
 from ...scenarios import Scenario
@@ -66,11 +66,24 @@ def _load(spec: Mapping[str, Any]):
 
 
 def scenario_spec(sc: Scenario) -> dict[str, Any]:
-    """The scenario (as adapted to the robot) as plain data; its ``[plant]`` is left out:
-    the sweep draws the plants."""
+    """The scenario (as adapted to the robot) as plain data; its ``[plant]`` is left out
+    (the sweep draws the plants) but for its engine: ``engine = "mujoco"`` and the MuJoCo
+    keys stay (a sweep on the Pinocchio plant gives the same spec as before)."""
     data = {k: v for k, v in sc.data.items() if k != "plant"}
+    engine = _engine_table(sc.data.get("plant"))
+    if engine:
+        data["plant"] = engine
     return {"name": sc.name, "data": data, "seed": sc.seed, "h": sc.h,
             "duration": sc.duration, "substeps": sc.substeps}
+
+
+def _engine_table(table: Any) -> dict[str, Any]:
+    """The engine keys of a ``[plant]`` table (nothing on the Pinocchio plant)."""
+    change = parse_plant_table(table)
+    if change.engine == "pinocchio":
+        return {}
+    return {k: v for k, v in change.as_dict().items()
+            if k not in ("payload", "payload_inertia", "mass_scale", "friction_scale")}
 
 
 def robot_from_spec(spec: Mapping[str, Any]) -> Robot:
@@ -173,6 +186,7 @@ def run_chunk(task: Mapping[str, Any]) -> list[list[Any]]:
                          mass_scale=tuple(d["mass_scale"]),  # type: ignore[arg-type]
                          friction_scale=tuple(d["friction_scale"]))  # type: ignore[arg-type]
     samples = draw_samples(task["seed"], task["start"], task["stop"], dist)
+    engine = parse_plant_table(sc.data.get("plant"))  # only its engine keys: see scenario_spec
     batch = len(samples)
     plant = PlantBatch([plant_model(robot, s.change) for s in samples],
                        [plant_friction(sc.friction, s.change) for s in samples])
@@ -195,6 +209,7 @@ def run_chunk(task: Mapping[str, Any]) -> list[list[Any]]:
             disturbance=disturbance, on_divergence="mark", backend="auto",
             wrap=robot.wrap_mask(), scenario=sc.name, joint_names=tuple(robot.joint_names),
             actuator=sc.actuator, sensor=sc.sensor,
+            engine=engine.engine, mujoco=engine.mujoco,
         )
         for b, row in enumerate(_metric_rows(res, name, samples, task["w"][name])):
             per_run[b].append(row)
