@@ -165,6 +165,14 @@ def test_tune_on_mujoco(tmp_path, robot):
     assert '"engine": "mujoco"' in manifest
 
 
+def test_tune_refuses_a_pinocchio_backend_before_writing(tmp_path):
+    out = tmp_path / "t"
+    code, _, err = cli(["tune", "pid", "--swarm", "2", "--iters", "1", *SHORT, "--backend",
+                        "numpy", "--plant", "mujoco", "--out", str(out)])
+    assert code != 0 and "has its own loop" in err
+    assert not out.exists()
+
+
 def test_tuned_j_is_the_mujoco_runs_j(tmp_path):
     """The swarm's J on MuJoCo (simulate + cost_j, no native cost path) is what a run of
     the tuned gains on MuJoCo reports."""

@@ -124,6 +124,10 @@ class Objective:
                                         and 0.0 <= float(statistic) <= 1.0)):
             raise ConfigError(f"statistic must be 'mean' or a quantile in [0, 1], got "
                               f"{statistic!r}")
+        if self.setup.plant.engine != "pinocchio" and backend != "auto":
+            raise ConfigError(f"backend={backend!r} is a path of the pinocchio plant; the "
+                              f"{self.setup.plant.engine} plant has its own loop (leave "
+                              "backend='auto')")
         self.options = options_for(self.cls, robot, controller_options)
         self.dyn = Dynamics(robot, threads=threads or 1)
         plant_model = self.setup.plant_model
