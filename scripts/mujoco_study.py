@@ -49,6 +49,7 @@ TUNED = ("pid", "smc", "stsmc")
 PLANTS: tuple[tuple[str, dict | None], ...] = (
     ("Pinocchio", None),
     ("MuJoCo", {"engine": "mujoco"}),
+    ("MuJoCo, Coulomb per stage", {"engine": "mujoco", "coulomb": "stage"}),
     ("armature 0.05", {"engine": "mujoco", "armature": 0.05}),
     ("armature 0.2", {"engine": "mujoco", "armature": 0.2}),
     ("armature 0.5", {"engine": "mujoco", "armature": 0.5}),
@@ -173,6 +174,7 @@ def study(quick: bool, swarm: int, iters: int, tmp: Path) -> tuple[list[str], di
             sources.append((law, "tuned", tune_gains(robot_name, law, swarm, iters, tmp)))
         rows = []
         js = []
+        verdicts: list[tuple[str, list[str]]] = []
         for law, origin, gains in sources:
             cells = [f"{law.upper()} ({origin})"]
             jrow = []
@@ -185,12 +187,37 @@ def study(quick: bool, swarm: int, iters: int, tmp: Path) -> tuple[list[str], di
                 jrow.append(m.cost)
             rows.append(cells)
             js.append((law, origin, jrow))
+            verdicts.append((f"{law.upper()} ({origin})", [c.split(";")[0] for c in cells[1:]]))
         gaps[robot_name] = js
         lines.append(f"### {robot.name}")
         lines.append("")
         lines += table(["law (gains)", *(p[0] for p in PLANTS)], rows)
         lines.append("")
+        lines += summary(verdicts)
+        lines.append("")
     return lines, gaps
+
+
+def summary(verdicts: list[tuple[str, list[str]]]) -> list[str]:
+    """Which laws settle on every plant, which do not settle, chatter or diverge where."""
+    labels = [p[0] for p in PLANTS]
+
+    def where(pred) -> list[str]:
+        out = []
+        for name, vs in verdicts:
+            hit = [lab for lab, v in zip(labels, vs, strict=True) if pred(v)]
+            if hit:
+                out.append(f"{name} ({', '.join(hit)})")
+        return out
+
+    always = [name for name, vs in verdicts if all(v == "settles" for v in vs)]
+    unsettled = where(lambda v: v == "does not settle")
+    chatter = where(lambda v: "chatters" in v)
+    diverged = where(lambda v: v == "diverges")
+    return [f"- Settle without chatter on every plant: {', '.join(always) or 'none'}.",
+            f"- Do not settle: {'; '.join(unsettled) or 'none'}.",
+            f"- Chatter once settled: {'; '.join(chatter) or 'none'}.",
+            f"- Diverge: {'; '.join(diverged) or 'none'}."]
 
 
 def gap_lines(gaps: dict) -> list[str]:
@@ -199,12 +226,13 @@ def gap_lines(gaps: dict) -> list[str]:
         for law, origin, j in js:
             if law not in TUNED:
                 continue
-            pin_j, mj_j, arm = j[0], j[1], j[4]
+            pin_j, mj_j, stage, arm = j[0], j[1], j[2], j[5]
             rows.append([robot_name, law.upper(), origin, f"{pin_j:.4g}", f"{mj_j:.4g}",
                          f"{(mj_j - pin_j) / pin_j * 100:+.3f} %",
+                         f"{(stage - pin_j) / pin_j * 100:+.2g} %",
                          f"{arm:.4g}", f"{(arm - pin_j) / pin_j * 100:+.1f} %"])
     return table(["arm", "law", "gains", "J Pinocchio", "J MuJoCo", "gap",
-                  "J armature 0.5", "gap"], rows)
+                  "gap, Coulomb per stage", "J armature 0.5", "gap"], rows)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -302,16 +330,24 @@ and staying there), and if it does, whether it chatters (a steady torque oscilla
 variation TV(u) = Σ|Δu| / T summed over the joints [N·m/s]. Armature adds reflected rotor
 inertia to the diagonal of the plant's M(q); the laws keep the nominal model, so a law
 that cancels the dynamics with it (CTC, the sliding-mode laws' equivalent control) sees a
-heavier arm than it models."""
+heavier arm than it models. Where the MuJoCo column differs from the Pinocchio column and
+the "Coulomb per stage" column does not, the difference is the Coulomb friction's hold over
+a substep (see above), not the engine. Dry friction (`frictionloss`) holds a joint still
+below its torque: a law without integral action, or whose integral is slow, stops short of
+the 2 % band (does not settle) rather than chattering around it."""
 
 GAP_TEXT = """J of the same gains on the Pinocchio plant and on the ideal MuJoCo plant
-(the sim-to-sim gap: on the thesis arm it is the Coulomb friction's evaluation, see above;
-UR5's any-arm step has no friction), and on MuJoCo with 0.5 kg·m² of armature."""
+(the sim-to-sim gap: on the thesis arm it is the Coulomb friction's evaluation, see above,
+and it closes when MuJoCo evaluates it at every RK4 stage, `coulomb = "stage"`; UR5's
+any-arm step has no friction), and on MuJoCo with 0.5 kg·m² of armature."""
 
 SPEED_TEXT = """The thesis's step (10 s, 1000 periods, RK4 × 1), one run and a batch of 100
 runs (gains × U[0.7, 1.3]), `simulate` on the native loop (generated C), on the NumPy path
 and on MuJoCo (one thread: MuJoCo releases the GIL, but the law runs in NumPy between its
-steps; a sweep uses the cores through worker processes instead)."""
+steps; a sweep uses the cores through worker processes instead). Each worker process
+starts Python, Pinocchio and MuJoCo before its first chunk (seconds on a loaded machine):
+where the 2-worker row below is slower than one process, that start-up outweighs 100
+samples' work; workers pay off on sweeps that take longer than their start-up."""
 
 
 if __name__ == "__main__":
