@@ -124,6 +124,10 @@ class Objective:
                                         and 0.0 <= float(statistic) <= 1.0)):
             raise ConfigError(f"statistic must be 'mean' or a quantile in [0, 1], got "
                               f"{statistic!r}")
+        if self.setup.plant.engine != "pinocchio" and backend != "auto":
+            raise ConfigError(f"backend={backend!r} is a path of the pinocchio plant; the "
+                              f"{self.setup.plant.engine} plant has its own loop (leave "
+                              "backend='auto')")
         self.options = options_for(self.cls, robot, controller_options)
         self.dyn = Dynamics(robot, threads=threads or 1)
         plant_model = self.setup.plant_model
@@ -165,9 +169,13 @@ class Objective:
         k = len(self.plants)
         sc = self.scenario
         plant = self._plant_batch(particles) if k else self.plant
-        kwargs = dict(duration=sc.duration, h=sc.h, substeps=sc.substeps,
-                      friction=None if k else self.setup.friction, disturbance=sc.disturbance,
-                      backend=self.backend, wrap=self.wrap, threads=self.threads)
+        kwargs: dict[str, Any] = dict(
+            duration=sc.duration, h=sc.h, substeps=sc.substeps,
+            friction=None if k else self.setup.friction, disturbance=sc.disturbance,
+            backend=self.backend, wrap=self.wrap, threads=self.threads)
+        if self.setup.plant.engine != "pinocchio":  # simulate_cost has no MuJoCo path: J
+            kwargs.update(engine=self.setup.plant.engine,  # from simulate + cost_j
+                          mujoco=self.setup.plant.mujoco)
         return ctrl, plant, kwargs
 
     def _simulate(self, ctrl: Controller, plant: Any, kwargs: dict[str, Any]) -> SwarmRun:
