@@ -210,6 +210,30 @@ def load_robot_from(args: argparse.Namespace):
     return load_robot(name, package_dirs=dirs, lock_joints=lock, joints=joints)
 
 
+def add_model_argument(p: argparse.ArgumentParser) -> None:
+    """``--model URDF``: the controllers' model (e.g. ``arm3dof identify``'s model.urdf)."""
+    p.add_argument("--model", type=Path, metavar="URDF",
+                   help="the controllers' model: their feed-forward, computed torque, "
+                        "prediction and default gains come from this URDF (e.g. the "
+                        "model.urdf of `arm3dof identify`), the plant stays the robot with "
+                        "its plant changes; its joints must be the robot's")
+
+
+def load_model_from(args: argparse.Namespace, robot: Any):
+    """The controllers' model of ``--model`` (the robot itself without it); a model whose
+    joints differ from the robot's is refused, naming them."""
+    from ..identify.controller_model import controller_model
+
+    return controller_model(robot, getattr(args, "model", None))
+
+
+def describe_model(robot: Any, model: Any) -> str | None:
+    """The summary line of a ``--model`` (None without one)."""
+    if model is robot:
+        return None
+    return f"controllers' model: {model.urdf_path} (the plant stays {robot.name})"
+
+
 #: ``--backend`` choices and how a command's summary line names them
 BACKENDS = {"auto": "native closed loop where it can run, else NumPy",
             "native": "native closed loop", "numpy": "NumPy path"}

@@ -14,11 +14,14 @@ from .common import (
     add_backend_option,
     add_controller_options,
     add_mismatch_arguments,
+    add_model_argument,
     add_robot_arguments,
     add_time_options,
     controller_classes,
     controller_list,
     controller_options,
+    describe_model,
+    load_model_from,
     load_robot_from,
     load_scenario_from,
     plant_overrides,
@@ -43,6 +46,7 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     from .tables import metrics_table, oscillation_table, reported_comparison
 
     robot = load_robot_from(args)
+    model = load_model_from(args, robot)
     scenario = load_scenario_from(args, args.scenario)
     classes = controller_classes(args.controllers)
     warn_unused_options(args, classes)
@@ -55,7 +59,7 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         exp = experiment.run_experiment(
             robot, setup, classes, gains=args.gains, threads=args.threads,
             on_divergence="mark", backend=args.backend, sil=args.sil,
-            **controller_options(args))
+            model=model, **controller_options(args))
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
@@ -63,6 +67,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     print(f"{sc.name}: {setup.describe()}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"simulated in {elapsed:.2f} s")
+    if (line := describe_model(robot, model)) is not None:
+        print(line)
     if not sc.open_loop:
         origins = {name: gains_origin(cls, robot, args.gains)
                    for name, cls in exp.controllers.items()}
@@ -163,6 +169,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1,
                    help="Pinocchio threads of the NumPy path (default 1)")
     add_backend_option(p)
+    add_model_argument(p)
     p.add_argument("--sil", type=Path, metavar="DIR",
                    help="software in the loop: the controller exported in DIR (arm3dof "
                         "export) runs in place of the law")

@@ -300,6 +300,8 @@ def resolve_gains(
     q0: np.ndarray,
     gains: GainsSpec,
     h: float = 0.01,
+    *,
+    design: Robot | None = None,
 ) -> dict[str, list[float]]:
     """The gains ``controller`` uses on ``robot``, as name -> list of numbers.
 
@@ -310,6 +312,9 @@ def resolve_gains(
             controller is used (none: its default, as for None); or None: the arm's
             preset's gains when it has them for the controller, else its defaults for the
             arm (:func:`default_gains` at ``q0``, period ``h``).
+        design: the robot default gains are designed on (the controllers' model, e.g. an
+            identified URDF, ``--model``); presets and files are still chosen for
+            ``robot``. Default: ``robot``.
 
     Raises:
         ConfigError: no gains for this controller, or a preset's gains on another arm.
@@ -321,7 +326,7 @@ def resolve_gains(
         preset = preset_for(robot)
         table = None if preset is None else preset.gains(cls.name)
         if table is None:
-            table = default_gains(cls, robot, q0, h=h)
+            table = default_gains(cls, robot if design is None else design, q0, h=h)
     if not isinstance(table, Mapping):
         raise InvalidGains(f"{cls.name}: the gains must be a table of name = value(s)")
     return {str(g): _numbers(cls.name, str(g), v) for g, v in table.items()}

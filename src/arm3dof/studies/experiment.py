@@ -27,6 +27,7 @@ from ..controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ..controllers.options import options_for
 from ..controllers.plugin import plugin_probe
 from ..exceptions import ConfigError
+from ..identify.controller_model import ModelLike, controller_model, model_record
 from ..model.dynamics import Dynamics
 from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_json, write_csv
@@ -97,6 +98,7 @@ def run_experiment(
     plant: PlantChange | Mapping[str, Any] | None = None,
     on_divergence: str = "raise",
     sil: str | Path | None = None,
+    model: ModelLike = None,
 ) -> Experiment:
     """Simulate ``scenario`` on ``robot`` once per controller.
 
@@ -119,18 +121,25 @@ def run_experiment(
             controllers keep ``robot``'s nominal model.
         sil: an export directory (``arm3dof export``) whose C runs in place of the law
             (software in the loop, :mod:`arm3dof.simulate.sil_backend`).
+        model: the controllers' model (a URDF path, e.g. ``arm3dof identify``'s
+            ``model.urdf``, or a loaded robot with the robot's joints): the laws' model
+            terms and default gains come from it, the plant stays ``robot`` with its plant
+            changes (:mod:`arm3dof.identify.controller_model`). Default: ``robot``.
         on_divergence: ``"raise"`` (:class:`Diverged`) or ``"mark"`` (keep the run, NaN
             after ``diverged_at``, so the other controllers still report).
 
     Raises:
         Diverged: a run diverged (names the time).
-        ConfigError, InvalidGains: bad options, gains or scenario.
+        ConfigError, InvalidGains: bad options, gains, scenario, or a model whose joints
+            differ from the robot's.
     """
     setup = resolve_scenario(robot, scenario, plant)
     sc = setup.scenario
-    dyn = Dynamics(robot, threads=threads)
-    plant_dyn = dyn if setup.plant_model is None else Dynamics(setup.plant_model,
-                                                               threads=threads)
+    ctrl_robot = controller_model(robot, model)
+    dyn = Dynamics(ctrl_robot, threads=threads)
+    plant_robot = robot if setup.plant_model is None else setup.plant_model
+    plant_dyn = (dyn if plant_robot is ctrl_robot
+                 else Dynamics(plant_robot, threads=threads))
     classes: list[type[Controller]] = (
         [OpenLoop] if sc.open_loop
         else [c if isinstance(c, type) else get_controller(c) for c in controllers])
@@ -152,7 +161,7 @@ def run_experiment(
         name = cls.name
         # a law without gains (open loop) takes none from any gain source
         table = resolve_gains(cls, robot, setup.q0, gains if cls.gain_names else None,
-                              h=sc.h)
+                              h=sc.h, design=ctrl_robot)
         opts[name] = options_for(cls, robot, given)
         ctrl = cls(dyn, table, **opts[name])
         plugin_probe(ctrl, setup.q0, setup.v0, sc.h)  # a user's law: one clear line
@@ -175,6 +184,8 @@ def run_experiment(
         used[name] = {k: np.asarray(v, dtype=float).reshape(-1).tolist()
                       for k, v in table.items()}
     options = {**given, "threads": threads, "backend": backend, "per_controller": opts}
+    if (record := model_record(robot, ctrl_robot)) is not None:
+        options["model"] = record
     return Experiment(setup, results, metrics, used, dict(zip(names, classes, strict=True)),
                       options, cycles)
 
