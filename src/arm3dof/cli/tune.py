@@ -15,10 +15,13 @@ from .common import (
     add_backend_option,
     add_controller_options,
     add_mismatch_arguments,
+    add_model_argument,
     add_robot_arguments,
     add_time_options,
     controller_options,
     controller_spec,
+    describe_model,
+    load_model_from,
     load_robot_from,
     load_scenario_from,
     nonneg_float,
@@ -70,7 +73,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         bounds=args.bounds, w=args.w, threads=args.threads, backend=args.backend,
         samples=args.samples if args.robust else 0, statistic=args.statistic,
         plant=plant_overrides(args),
-        objectives=args.objectives, certified=args.certified, **controller_options(args))
+        objectives=args.objectives, certified=args.certified,
+        model=load_model_from(args, robot), **controller_options(args))
     if args.resume is not None:
         tuning.check_resume(plan, Path(args.resume))
         out, lock = claim_out_dir(args.resume, "", resume=True)
@@ -93,6 +97,8 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     print(f"swarm {cfg.swarm}, {cfg.iters} iterations, seed {cfg.seed}, w = {cfg.w:g}: "
           f"{plan.evaluations} simulations ({BACKENDS[plan.backend]}) -> {out}/",
           file=sys.stderr)
+    if plan.model is not None:
+        print(describe_model(sc.robot, plan.model), file=sys.stderr)
     plan.prepare()  # the native loop's compile (once per machine) before the first estimate
     bar = Progress(cfg.iters)
     try:
@@ -183,6 +189,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=positive_int,
                    help="threads (default: the cores this process may use)")
     add_backend_option(p)
+    add_model_argument(p)
     p.add_argument("--out", type=Path, help="output directory (default: a new runs/...)")
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     p.add_argument("--resume", type=Path, metavar="DIR", help="resume the run in DIR")

@@ -104,6 +104,9 @@ class Objective:
             particle that diverges on any plant costs inf.
         controller_options: law, switching, eps, torque_limit, anti_windup (each law keeps
             those it takes).
+        model: the controllers' model (a URDF path or a loaded robot with ``robot``'s
+            joints, :mod:`arm3dof.identify.controller_model`); the plants stay ``robot``'s.
+            Default: ``robot``.
 
     :attr:`evaluations` counts the closed-loop runs simulated, once each.
     """
@@ -112,8 +115,10 @@ class Objective:
         self, robot: Robot, scenario: Scenario | ResolvedScenario,
         controller: str | type[Controller], w: float | None = None, threads: int | None = None,
         backend: str = "auto", plants: Sequence[Any] | None = None,
-        statistic: str | float = "mean", **controller_options: Any,
+        statistic: str | float = "mean", model: Any = None, **controller_options: Any,
     ) -> None:
+        from ..identify.controller_model import controller_model
+
         self.cls = controller if isinstance(controller, type) else get_controller(controller)
         self.setup = resolve_scenario(robot, scenario)
         self.w = float(self.cls.cost_weight if w is None else w)
@@ -125,10 +130,12 @@ class Objective:
             raise ConfigError(f"statistic must be 'mean' or a quantile in [0, 1], got "
                               f"{statistic!r}")
         self.options = options_for(self.cls, robot, controller_options)
-        self.dyn = Dynamics(robot, threads=threads or 1)
+        self.model = controller_model(robot, model)
+        self.dyn = Dynamics(self.model, threads=threads or 1)
         plant_model = self.setup.plant_model
-        self.plant = (self.dyn if plant_model is None
-                      else Dynamics(plant_model, threads=threads or 1))
+        self.plant = (self.dyn if plant_model is None and self.model is robot
+                      else Dynamics(robot if plant_model is None else plant_model,
+                                    threads=threads or 1))
         self.scenario = self.setup.scenario
         self.n = robot.nv
         # the thesis's PSO vector shares PID's gains; any other arm gets per-joint gains
@@ -245,7 +252,12 @@ class Objective:
         match it): the robot's model (its URDF's bytes, locked joints, dynamics), the
         resolved scenario, the plant, the controller (its class's source bytes), options,
         torque weight, robust plants and statistic, the backend and arm3dof's version."""
-        return problem_identity(self)
+        from ..identify.controller_model import model_record
+
+        out = problem_identity(self)
+        if (record := model_record(self.robot, self.model)) is not None:
+            out["controllers' model"] = record["sha256"]
+        return out
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ import numpy as np
 from ..controllers import Controller, get_controller
 from ..controllers.gains import gains_toml, resolve_gains, tuning_bounds
 from ..exceptions import Arm3dofError, ConfigError, OutputError
+from ..identify.controller_model import controller_model
 from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text, write_csv
 from ..outputs.lock import locked
@@ -67,6 +68,7 @@ class TuningPlan:
         statistic: ``"mean"`` or a quantile of the plants' costs.
         options: controller options (law, switching, eps, torque_limit, anti_windup).
         threads, backend: how the swarm is simulated.
+        model: the controllers' model (``--model``) when it is not the robot, else None.
 
     The configuration's ``objectives`` (J and any of ``tv``, ``peak``) are archived for a
     Pareto front, and ``certified`` keeps the swarm inside the certified super-twisting
@@ -81,6 +83,7 @@ class TuningPlan:
     options: dict[str, Any] = field(default_factory=dict)
     threads: int | None = None
     backend: str = "auto"
+    model: Robot | None = None
     built: StudyObjective | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -109,7 +112,8 @@ class TuningPlan:
         return StudyObjective(self.setup.robot, self.setup, self.cls, self.config.w,
                               threads=self.threads, backend=self.backend, plants=self.plants,
                               statistic=self.statistic, objectives=self.config.objectives,
-                              certified=self.config.certified, **self.options)
+                              certified=self.config.certified, model=self.model,
+                              **self.options)
 
 
 @dataclass(frozen=True)
@@ -180,6 +184,7 @@ def plan_tuning(
     objectives: tuple[str, ...] = ("J",),
     certified: bool = False,
     samples: int = 0,
+    model: Any = None,
     **options: Any,
 ) -> TuningPlan:
     """Check a tuning run and build its swarm cost once (nothing is created or simulated).
@@ -204,12 +209,16 @@ def plan_tuning(
             ``plants``.
         objectives: J and any of ``tv``, ``peak``: a Pareto front of the evaluated points.
         certified: penalise gains outside the certified super-twisting region.
+        model: the controllers' model (a URDF path or a loaded robot with ``robot``'s
+            joints, :mod:`arm3dof.identify.controller_model`): the laws' model terms and
+            default gains come from it, every plant stays ``robot``'s. Default: ``robot``.
         options: controller options (law, switching, eps, torque_limit, anti_windup).
 
     Raises:
         ConfigError: any value out of range (the message says the range).
     """
     cls = controller if isinstance(controller, type) else get_controller(controller)
+    ctrl_model = controller_model(robot, model)
     setup = resolve_scenario(robot, scenario, plant)
     if setup.scenario.open_loop:
         raise ConfigError(f"scenario {setup.scenario.name!r} is open loop: nothing to tune")
@@ -248,7 +257,7 @@ def plan_tuning(
 
         plants = tuple(s.change for s in draw_samples(seed, 0, samples))
     plan = TuningPlan(setup, cls, config, tuple(plants), statistic, dict(options), threads,
-                      backend)
+                      backend, None if ctrl_model is robot else ctrl_model)
     # bad options or statistic fail here, before anything is written; the run uses this one
     return dataclasses.replace(plan, built=plan.objective())
 
@@ -408,6 +417,7 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                                      f"{plan.cls.display_name()} · {sc.name}"),
                     out / "convergence.png")
     opts = dict(plan.options)
+    opts["model"] = plan.model
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
     rows = {"tuned": tuned.metrics[name].as_dict()}
@@ -444,7 +454,9 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                       "default_gains_cost": default_cost})
     atomic_write_json(out / "manifest.json", build_manifest(
         "tune", plan.setup, {name: record},
-        options={"threads": plan.threads, "backend": plan.backend}, command=command,
+        options={"threads": plan.threads, "backend": plan.backend,
+                 **({} if (m := tuned.options.get("model")) is None else {"model": m})},
+        command=command,
         extra={"tune": tune_info}))
     files += figures
     violation = None
@@ -467,7 +479,8 @@ def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
     same)."""
     setup = plan.setup
     try:
-        gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h)
+        gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h,
+                              design=plan.model)
         return objective.cost_of(gains)
     except Arm3dofError as exc:
         log.warning("no default-gains J to compare with: %s", exc)
