@@ -17,10 +17,13 @@ from ..presets import preset_for
 from ..studies.certify import Certificate, CertificatePlan, Verdict, plan_certificate
 from .common import (
     add_controller_options,
+    add_model_argument,
     add_robot_arguments,
     add_time_options,
     controller_options,
     controller_spec,
+    describe_model,
+    load_model_from,
     load_robot_from,
     load_scenario_from,
     seed,
@@ -61,6 +64,7 @@ def certificate_table(cert: Certificate) -> str:
 def certify_manifest(plan: CertificatePlan, command: Sequence[str]) -> dict[str, Any]:
     """``manifest.json`` of a certificate directory: what was certified, and the marker that
     says arm3dof wrote the directory (so ``--force`` may replace it)."""
+    from ..identify.controller_model import model_record
     from ..outputs.manifest import SCHEMA, controller_record
     from ..version import __version__
 
@@ -73,7 +77,8 @@ def certify_manifest(plan: CertificatePlan, command: Sequence[str]) -> dict[str,
                          "seed": sc.seed},
             "controllers": {plan.controller.name: controller_record(
                 plan.controller, plan.table, plan.options)},
-            "certify": {"runs": plan.runs, "seed": plan.seed}}
+            "certify": {"runs": plan.runs, "seed": plan.seed},
+            **({} if plan.model is None else {"model": model_record(robot, plan.model)})}
 
 
 def cmd_certify(args: argparse.Namespace) -> int:
@@ -82,7 +87,10 @@ def cmd_certify(args: argparse.Namespace) -> int:
     cls = get_controller(args.controller)
     out = choose_out_dir(args.out, f"certify-{cls.name}-{scenario.name}", args.force)
     plan = plan_certificate(robot, scenario, cls, args.gains, samples=args.samples,
-                            seed=args.seed, options=controller_options(args))
+                            seed=args.seed, options=controller_options(args),
+                            model=load_model_from(args, robot))
+    if plan.model is not None:
+        print(describe_model(robot, plan.model), file=sys.stderr)
     print(f"certifying {cls.display_name()} ({gains_origin(cls, robot, args.gains)}) on "
           f"{scenario.name}: {plan.runs} runs …", file=sys.stderr, flush=True)
     cert = plan.run()
@@ -156,4 +164,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="write into an existing --out")
     add_time_options(p)
     add_controller_options(p)
+    add_model_argument(p)
     p.set_defaults(func=cmd_certify)

@@ -224,6 +224,7 @@ def certify(
     seed: int = 0,
     options: Mapping[str, Any] | None = None,
     plants: Sequence[PlantChange] | None = None,
+    model: Any = None,
 ) -> Certificate:
     """The certificate of ``controller``'s gains on ``scenario`` (module docstring).
 
@@ -236,12 +237,14 @@ def certify(
         seed: the draws' seed.
         options: controller options (switching, eps, law, torque_limit, anti_windup).
         plants: the plants to use instead of the draws (the nominal one is always first).
+        model: the controllers' model (a URDF path or a loaded robot with ``robot``'s
+            joints, :mod:`arm3dof.identify.controller_model`); the plants stay ``robot``'s.
 
     Raises:
         ConfigError: a law without a condition to check, or bad gains or options.
     """
     return plan_certificate(robot, scenario, controller, gains, samples=samples, seed=seed,
-                            options=options, plants=plants).run()
+                            options=options, plants=plants, model=model).run()
 
 
 @dataclass(frozen=True)
@@ -256,6 +259,7 @@ class CertificatePlan:
     options: dict[str, Any]
     changes: tuple[PlantChange, ...]
     seed: int
+    model: Robot | None = None  # the controllers' model when it is not ``robot``
 
     @property
     def runs(self) -> int:
@@ -276,6 +280,7 @@ def plan_certificate(
     seed: int = 0,
     options: Mapping[str, Any] | None = None,
     plants: Sequence[PlantChange] | None = None,
+    model: Any = None,
 ) -> CertificatePlan:
     """Check the inputs of :func:`certify` (same arguments) and resolve the gains, options
     and plants, without simulating.
@@ -284,6 +289,7 @@ def plan_certificate(
         ConfigError, InvalidGains: a law without a condition to check, bad samples, gains
             or options.
     """
+    from ..identify.controller_model import controller_model
     from .sweep import draw_samples
 
     if controller.theory.kind is None:
@@ -295,15 +301,17 @@ def plan_certificate(
                           "(Theory(surface=GAIN)) to certify")
     if isinstance(samples, bool) or not isinstance(samples, int) or not 0 <= samples <= 1000:
         raise ConfigError(f"samples must be an integer in [0, 1000], got {samples!r}")
+    ctrl_model = controller_model(robot, model)
     setup = resolve_scenario(robot, scenario)
     sc = setup.scenario
-    table = resolve_gains(controller, robot, setup.q0, gains, h=sc.h)
+    table = resolve_gains(controller, robot, setup.q0, gains, h=sc.h, design=ctrl_model)
     opts = options_for(controller, robot, dict(options or {}))
-    controller(Dynamics(robot), table, **opts)  # refuse bad gains or options now
+    controller(Dynamics(ctrl_model), table, **opts)  # refuse bad gains or options now
     draws = list(plants) if plants is not None else [
         s.change for s in draw_samples(seed, 0, samples)]
     return CertificatePlan(robot, setup, controller, table, opts,
-                           (PlantChange(), *draws), seed)
+                           (PlantChange(), *draws), seed,
+                           None if ctrl_model is robot else ctrl_model)
 
 
 def _run(plan: CertificatePlan) -> Certificate:
@@ -312,12 +320,13 @@ def _run(plan: CertificatePlan) -> Certificate:
     theory = controller.theory
     kind, names = str(theory.kind), theory.checked
     nominal = Dynamics(robot)
+    model = nominal if plan.model is None else Dynamics(plan.model)  # the controllers'
     phis, bs, diverged = [], [], 0
     seen: list[dict[str, np.ndarray]] = []
     for change in changes:
         run = resolve_scenario(robot, sc, change)
         plant = nominal if run.plant_model is None else Dynamics(run.plant_model)
-        ctrl = controller(nominal, table, **opts)
+        ctrl = controller(model, table, **opts)
         if theory.adaptive:
             _observe(ctrl, seen)
         res = simulate(plant, ctrl, sc.reference, run.q0, run.v0, duration=sc.duration, h=sc.h,
@@ -327,7 +336,7 @@ def _run(plan: CertificatePlan) -> Certificate:
         diverged += int(res.diverged[0])
         tau_d = (sc.disturbance.sample(res.t, robot.nv)
                  if sc.disturbance is not None and sc.disturbance.active else None)
-        phi, b = perturbation(res, controller(nominal, table, **opts), plant, run.friction,
+        phi, b = perturbation(res, controller(model, table, **opts), plant, run.friction,
                               tau_d)
         phis.append(phi[0])
         bs.append(b[0])
