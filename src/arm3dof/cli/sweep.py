@@ -15,11 +15,13 @@ from ..studies import sweep as sweep_study
 from .common import (
     Progress,
     add_controller_options,
+    add_model_argument,
     add_robot_arguments,
     add_time_options,
     controller_classes,
     controller_list,
     controller_options,
+    load_model_from,
     load_robot_from,
     load_scenario_from,
     nonneg_float,
@@ -103,6 +105,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="friction scale ~ LogUniform[LO, HI] (default 0.5,2)")
     add_time_options(p)
     add_controller_options(p)
+    add_model_argument(p)
+    p.add_argument("--sil", type=Path, metavar="DIR",
+                   help="software in the loop: the controller exported in DIR (arm3dof "
+                        "export) runs in place of the law, with its gains (one controller)")
     p.set_defaults(func=cmd_sweep)
     return p
 
@@ -133,7 +139,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             robot, scenario, classes, args.samples, args.seed,
             executor=executor, workers=args.workers, dask_address=args.dask,  # type: ignore[arg-type]
             chunk_size=args.chunk, distributions=dist, gains=args.gains,
-            controller_options=controller_options(args))
+            controller_options=controller_options(args), model=load_model_from(args, robot),
+            sil=args.sil)
         out, lock = claim_out_dir(args.out, f"sweep-{scenario.name}", args.force)
     with lock:
         return _sweep(args, plan, out)

@@ -65,6 +65,19 @@ def _load(spec: Mapping[str, Any]):
     return cached[1], cached[2]
 
 
+def _load_model(spec: Mapping[str, Any]):
+    """The controllers' model's dynamics for a model spec
+    (:func:`~arm3dof.identify.controller_model.model_spec`), cached per thread."""
+    from ...identify.controller_model import model_from_spec
+    from ...model.dynamics import Dynamics
+
+    cached = getattr(_LOCAL, "model", None)
+    if cached is None or cached[0] != spec["sha256"]:
+        cached = (spec["sha256"], Dynamics(model_from_spec(dict(spec))))
+        _LOCAL.model = cached
+    return cached[1]
+
+
 def scenario_spec(sc: Scenario) -> dict[str, Any]:
     """The scenario (as adapted to the robot) as plain data; its ``[plant]`` is left out:
     the sweep draws the plants."""
@@ -163,10 +176,13 @@ def run_chunk(task: Mapping[str, Any]) -> list[list[Any]]:
     ``robot`` (spec), ``scenario`` (spec), ``controllers`` (specs that load each class:
     a name, ``FILE.py:Class`` or ``module:Class``), ``gains`` (name -> gain -> list),
     ``options`` (name -> controller options), ``w`` (name -> J weight), ``seed``, ``start``,
-    ``stop``, ``distributions``. Rows are ordered by sample, then controller, in
-    :data:`~arm3dof.studies.sweep.COLUMNS`.
+    ``stop``, ``distributions``, and optionally ``model`` (the controllers' model's spec)
+    and ``sil`` (``{"dir": export directory, ...}``: its C runs in place of the law).
+    Rows are ordered by sample, then controller, in :data:`~arm3dof.studies.sweep.COLUMNS`.
     """
     robot, nominal = _load(task["robot"])
+    ctrl_dyn = nominal if task.get("model") is None else _load_model(task["model"])
+    sil = None if task.get("sil") is None else task["sil"]["dir"]
     sc = _scenario(task["scenario"])
     d = task["distributions"]
     dist = Distributions(payload_max=float(d["payload_max"]),
@@ -188,13 +204,13 @@ def run_chunk(task: Mapping[str, Any]) -> list[list[Any]]:
         cls = get_controller(spec)
         name = cls.name
         gains = {g: _tile(v, batch, n) for g, v in task["gains"][name].items()}
-        ctrl = cls(nominal, gains, **task["options"].get(name, {}))
+        ctrl = cls(ctrl_dyn, gains, **task["options"].get(name, {}))
         res = simulate(
             plant, ctrl, sc.reference, np.array(sc.q0), np.array(sc.v0),  # type: ignore[arg-type]
             duration=sc.duration, h=sc.h, substeps=sc.substeps, friction=None,
             disturbance=disturbance, on_divergence="mark", backend="auto",
             wrap=robot.wrap_mask(), scenario=sc.name, joint_names=tuple(robot.joint_names),
-            actuator=sc.actuator, sensor=sc.sensor,
+            actuator=sc.actuator, sensor=sc.sensor, sil=sil,
         )
         for b, row in enumerate(_metric_rows(res, name, samples, task["w"][name])):
             per_run[b].append(row)

@@ -5,7 +5,9 @@ read back, and what differs between two of them (what a resume refuses on).
 digest of the model's content (:func:`~arm3dof.robots.fingerprint.fingerprint_digest`:
 kinematics, inertias, gravity, limits and URDF friction), the scenario as resolved for the
 robot, the controllers (and the SHA-256 of each plug-in file), their gains and options, the
-samples, seed, chunk size, distributions, and the versions of arm3dof, NumPy and Pinocchio.
+samples, seed, chunk size, distributions, and the versions of arm3dof, NumPy and Pinocchio;
+with ``--model`` the controllers' model (its URDF's path and SHA-256) and with ``--sil`` the
+export directory (the SHA-256 of its C and manifest), both only when given.
 Its ``digest`` is the SHA-256 of the rest (canonical JSON), so a file edited by hand is
 told from the one the sweep wrote.
 """
@@ -106,6 +108,14 @@ def _shape_problem(c: Mapping[str, Any]) -> str | None:
         return "distributions must hold payload_max, mass_scale [lo, hi], friction_scale [lo, hi]"
     if not all(isinstance(k, str) and isinstance(v, str) for k, v in c["plugins"].items()):
         return "plugins must map each plug-in's source to its SHA-256"
+    if "model" in c and not (isinstance(m := c["model"], dict) and isinstance(m.get("urdf"), str)
+                             and isinstance(m.get("sha256"), str)
+                             and _str_list(m.get("joints"))
+                             and _str_list(m.get("package_dirs"))):
+        return "model must hold urdf, sha256, joints and package_dirs"
+    if "sil" in c and not (isinstance(x := c["sil"], dict) and isinstance(x.get("dir"), str)
+                           and isinstance(x.get("sha256"), str)):
+        return "sil must hold dir and sha256"
     return None
 
 
@@ -144,6 +154,8 @@ _LABELS = {
     "libraries": "the NumPy or Pinocchio version",
     "arm3dof": "the arm3dof version",
     "distributions_doc": "the distributions",
+    "model": "the controllers' model (--model: its file or content)",
+    "sil": "the exported controller (--sil: its directory or files)",
 }
 
 

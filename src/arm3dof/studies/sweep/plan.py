@@ -3,11 +3,13 @@ before anything is created or simulated (:func:`plan_sweep`)."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -16,6 +18,7 @@ from ...controllers import Controller, get_controller
 from ...controllers.gains import GainsSpec, check_coverage, resolve_gains
 from ...controllers.options import options_for
 from ...exceptions import ConfigError
+from ...identify.controller_model import controller_model, model_spec
 from ...model.batch import check_plants
 from ...model.dynamics import Dynamics
 from ...robots.fingerprint import fingerprint_digest
@@ -71,6 +74,8 @@ class SweepPlan:
     dask_address: Any
     distributions: Distributions
     config: dict[str, Any]
+    model: Robot | None = None  # the controllers' model when it is not ``robot``
+    sil: Path | None = None  # the export directory whose C runs in place of the law
 
     @property
     def names(self) -> list[str]:
@@ -144,9 +149,17 @@ def plan_sweep(
     distributions: Distributions | None = None,
     gains: GainsSpec = None,
     controller_options: Mapping[str, Any] | None = None,
+    model: Any = None,
+    sil: str | Path | None = None,
 ) -> SweepPlan:
     """Check a sweep's arguments (as :func:`~arm3dof.studies.sweep.run_sweep` takes them)
     and build its configuration; nothing is created or simulated.
+
+    ``model`` (a URDF path or a loaded robot with ``robot``'s joints) is the controllers'
+    model (:mod:`arm3dof.identify.controller_model`; the plants are still drawn around
+    ``robot``); ``sil`` an export directory (``arm3dof export``) whose C runs in place of the
+    one law swept, with the directory's gains. Both are recorded in ``sweep.json`` (the
+    model's and the exported files' SHA-256), so a resume refuses a changed one.
 
     Raises:
         ConfigError: any argument out of range (the message says the range).
@@ -180,6 +193,7 @@ def plan_sweep(
     if len(set(names)) != len(names):
         raise ConfigError(f"controllers repeated: {names}")
     dist = distributions or Distributions()
+    ctrl_model = controller_model(robot, model)
     setup = resolve_scenario(robot, scenario)
     sc = setup.scenario
     if sc.open_loop:
@@ -206,7 +220,8 @@ def plan_sweep(
         "controllers": names,
         "sources": [c.source for c in classes],
         "plugins": plugin_digests(classes),
-        "gains": {c.name: resolve_gains(c, robot, setup.q0, gains, h=sc.h) for c in classes},
+        "gains": {c.name: resolve_gains(c, robot, setup.q0, gains, h=sc.h, design=ctrl_model)
+                  for c in classes},
         "options": {c.name: options_for(c, robot, controller_options or {}) for c in classes},
         "w": {c.name: c.cost_weight for c in classes},
         "samples": samples,
@@ -217,10 +232,44 @@ def plan_sweep(
                           "friction_scale": list(dist.friction_scale)},
         "distributions_doc": dist.as_dict(),
     }
+    if (spec := model_spec(robot, ctrl_model)) is not None:
+        config["model"] = spec
+    folder = None
+    if sil is not None:
+        folder = Path(sil).resolve()
+        config["sil"], config["gains"] = _sil_entry(folder, classes, config["gains"])
     config = json.loads(json.dumps(config))  # as stored: plain JSON
     config["digest"] = config_digest(config)
-    nominal = Dynamics(robot)
+    nominal = Dynamics(ctrl_model)
     for cls in classes:  # bad gains or options fail here, before any task is sent
-        cls(nominal, config["gains"][cls.name], **config["options"][cls.name])
+        ctrl = cls(nominal, config["gains"][cls.name], **config["options"][cls.name])
+        if folder is not None:
+            from ...export.files import check_export
+
+            ctrl.reset(sc.h)
+            check_export(folder, ctrl, sc.h)  # another arm, law, options or period: refused
     return SweepPlan(robot, setup, tuple(classes), samples, int(seed), chunk_size, executor,
-                     workers, dask_address, dist, config)
+                     workers, dask_address, dist, config,
+                     None if ctrl_model is robot else ctrl_model, folder)
+
+
+def _sil_entry(folder: Path, classes: Sequence[type[Controller]],
+               gains: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``sweep.json``'s ``sil`` entry (the directory and the SHA-256 of its C and manifest)
+    and the gains, the exported law's being the directory's (what its C runs).
+
+    Raises:
+        ExportError: not an export directory. ConfigError: the sweep runs another law.
+    """
+    from ...export.files import read_manifest
+
+    meta = read_manifest(folder)
+    law = meta.get("controller")
+    if [c.name for c in classes] != [law]:
+        raise ConfigError(f"{folder} holds the exported law {law!r}: a sweep with --sil runs "
+                          f"that law alone (--controllers {law})")
+    digest = hashlib.sha256()
+    for name in ("arm3dof_controller.h", "arm3dof_controller.c", "manifest.json"):
+        digest.update((folder / name).read_bytes())
+    return ({"dir": str(folder), "sha256": digest.hexdigest()},
+            {**gains, str(law): meta["gains"]})

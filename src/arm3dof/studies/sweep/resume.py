@@ -92,7 +92,9 @@ def plan_from_directory(out_dir: str | Path, *, executor: str = "inprocess",
                           config["seed"], executor=executor,  # type: ignore[arg-type]
                           workers=workers, dask_address=dask_address,
                           chunk_size=config["chunk_size"], distributions=dist,
-                          gains=config["gains"], controller_options=options)
+                          gains=config["gains"], controller_options=options,
+                          model=config["model"]["urdf"] if "model" in config else None,
+                          sil=config["sil"]["dir"] if "sil" in config else None)
     except ConfigError:
         raise
     except (KeyError, TypeError, AttributeError, IndexError, ValueError, OverflowError) as exc:

@@ -89,6 +89,8 @@ def run_sweep(
     distributions: Distributions | None = None,
     gains: GainsSpec = None,
     controller_options: Mapping[str, Any] | None = None,
+    model: Any = None,
+    sil: str | Path | None = None,
     resume: bool = False,
     overwrite: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
@@ -114,6 +116,9 @@ def run_sweep(
             thesis's preset on the thesis arm where a law has one, else its defaults.
         controller_options: law, switching, eps, torque_limit, anti_windup (each law keeps
             those it takes).
+        model: the controllers' model (a URDF path, e.g. ``arm3dof identify``'s model.urdf;
+            the plants are still drawn around ``robot``). sil: an export directory whose C
+            runs in place of the one law swept (software in the loop).
         resume: continue the sweep in ``out_dir``: chunks already there are kept.
         overwrite: replace a sweep already in ``out_dir`` (else that is an error).
         progress: called as ``progress(done, total, chunk)`` after each chunk is written
@@ -127,7 +132,7 @@ def run_sweep(
     plan = plan_sweep(robot, scenario, controllers, samples, seed, executor=executor,
                       workers=workers, dask_address=dask_address, chunk_size=chunk_size,
                       distributions=distributions, gains=gains,
-                      controller_options=controller_options)
+                      controller_options=controller_options, model=model, sil=sil)
     return execute_sweep(plan, out_dir, resume=resume, overwrite=overwrite,
                          progress=progress)
 
@@ -209,6 +214,7 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
     base = {k: config[k] for k in ("robot", "robot_model", "scenario", "gains", "options",
                                    "w", "seed", "distributions")}
     base["controllers"] = config["sources"]  # the specs a worker loads the classes by
+    base.update({k: config[k] for k in ("model", "sil") if k in config})
 
     def tasks() -> Iterator[dict[str, Any]]:
         for c in todo:
