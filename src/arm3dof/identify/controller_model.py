@@ -94,23 +94,35 @@ def _sha256(path: Path) -> str:
 
 def model_record(robot: Robot, model: Robot) -> dict[str, Any] | None:
     """The manifest's ``model`` entry: None when the controllers use the robot itself, else
-    the model URDF's path and SHA-256 and the robot name it loaded as."""
+    the model URDF's path and SHA-256, the name it loaded as and the digest of the model
+    it holds (:func:`~arm3dof.robots.fingerprint.fingerprint_digest`: what the laws use,
+    also for a robot built in Python rather than read from that file)."""
+    from ..robots.fingerprint import fingerprint_digest
+
     if model is robot:
         return None
     path = Path(model.urdf_path).resolve()
-    return {"urdf": str(path), "sha256": _sha256(path), "name": model.name}
+    return {"urdf": str(path), "sha256": _sha256(path), "name": model.name,
+            "fingerprint": fingerprint_digest(model.model)}
 
 
 def model_spec(robot: Robot, model: Robot) -> dict[str, Any] | None:
     """How a worker loads the controllers' model (plain data; None: the robot itself):
     the URDF path, the robot's package directories and joints, and the file's SHA-256
     (checked when it is loaded again, :func:`model_from_spec`)."""
+    from ..robots.fingerprint import fingerprint_digest
+
     rec = model_record(robot, model)
     if rec is None:
         return None
-    return {"urdf": rec["urdf"], "sha256": rec["sha256"],
+    spec = {"urdf": rec["urdf"], "sha256": rec["sha256"],
             "package_dirs": [str(p) for p in model.package_dirs],
             "joints": list(model.joint_names)}
+    if fingerprint_digest(model_from_spec(spec).model) != rec["fingerprint"]:
+        raise ConfigError(f"the controllers' model is not the one its file {rec['urdf']} "
+                          "holds (built in Python?); workers load it from a file: pass the "
+                          "URDF path")
+    return spec
 
 
 def model_from_spec(spec: dict[str, Any]) -> Robot:

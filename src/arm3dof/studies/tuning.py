@@ -67,8 +67,8 @@ class TuningPlan:
         plants: robust tuning's sampled plants (empty: the scenario's plant).
         statistic: ``"mean"`` or a quantile of the plants' costs.
         options: controller options (law, switching, eps, torque_limit, anti_windup).
-        threads, backend: how the swarm is simulated.
-        model: the controllers' model (``--model``) when it is not the robot, else None.
+        threads, backend: how the swarm is simulated. model: the controllers' model
+            (``--model``) when it is not the robot, else None.
 
     The configuration's ``objectives`` (J and any of ``tv``, ``peak``) are archived for a
     Pareto front, and ``certified`` keeps the swarm inside the certified super-twisting
@@ -112,8 +112,7 @@ class TuningPlan:
         return StudyObjective(self.setup.robot, self.setup, self.cls, self.config.w,
                               threads=self.threads, backend=self.backend, plants=self.plants,
                               statistic=self.statistic, objectives=self.config.objectives,
-                              certified=self.config.certified, model=self.model,
-                              **self.options)
+                              certified=self.config.certified, model=self.model, **self.options)
 
 
 @dataclass(frozen=True)
@@ -209,9 +208,8 @@ def plan_tuning(
             ``plants``.
         objectives: J and any of ``tv``, ``peak``: a Pareto front of the evaluated points.
         certified: penalise gains outside the certified super-twisting region.
-        model: the controllers' model (a URDF path or a loaded robot with ``robot``'s
-            joints, :mod:`arm3dof.identify.controller_model`): the laws' model terms and
-            default gains come from it, every plant stays ``robot``'s. Default: ``robot``.
+        model: the controllers' model (a URDF path or a robot with ``robot``'s joints,
+            :mod:`arm3dof.identify.controller_model`); every plant stays ``robot``'s.
         options: controller options (law, switching, eps, torque_limit, anti_windup).
 
     Raises:
@@ -416,8 +414,7 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         save_figure(plot_convergence(list(result.history), title=f"PSO convergence · "
                                      f"{plan.cls.display_name()} · {sc.name}"),
                     out / "convergence.png")
-    opts = dict(plan.options)
-    opts["model"] = plan.model
+    opts = {**plan.options, "model": plan.model}
     tuned = run_experiment(plan.setup.robot, plan.setup, [plan.cls],
                            gains={name: result.gains}, on_divergence="mark", **opts)
     rows = {"tuned": tuned.metrics[name].as_dict()}
@@ -454,9 +451,8 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
                       "default_gains_cost": default_cost})
     atomic_write_json(out / "manifest.json", build_manifest(
         "tune", plan.setup, {name: record},
-        options={"threads": plan.threads, "backend": plan.backend,
-                 **({} if (m := tuned.options.get("model")) is None else {"model": m})},
-        command=command,
+        options={"threads": plan.threads, "backend": plan.backend, **{
+            k: v for k, v in tuned.options.items() if k == "model"}}, command=command,
         extra={"tune": tune_info}))
     files += figures
     violation = None
@@ -480,7 +476,7 @@ def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
     setup = plan.setup
     try:
         gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h,
-                              design=plan.model)
+                              design=plan.model)  # defaults designed on the model
         return objective.cost_of(gains)
     except Arm3dofError as exc:
         log.warning("no default-gains J to compare with: %s", exc)
