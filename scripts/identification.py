@@ -147,7 +147,7 @@ def closed_loop(robot, change: PlantChange, models: dict) -> tuple[list[str], di
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %"
+    return f"{100 * x:.2f} %"
 
 
 def intro(f: dict) -> list[str]:
@@ -176,7 +176,10 @@ def intro(f: dict) -> list[str]:
         f"{sa['identified']:.4f} with `--model DIR/model.urdf`, {sa['true']:.4f} with the "
         "true plant's model"
         + (" — the identified model lowers the IAE." if sa["identified"] < sa["nominal"]
-           else " — the identified model does NOT lower the IAE here."),
+           else " — the identified model does NOT lower the IAE here.")
+        + " STSMC and SMC keep the thesis's preset gains in all three columns (the preset "
+        "belongs to the arm, not to the model), so the difference is the model alone; "
+        "CTC's default gains are designed on each model's mass matrix.",
         f"- UR5 with a 2 kg payload (friction 1.5×): M(q) within {_pct(u['M'])}, G(q) "
         f"within {_pct(u['G'])} (nominal {_pct(u['M0'])} and {_pct(u['G0'])}): far from "
         "the 3 % the thesis arm reaches (below). STSMC's IAE "
