@@ -182,3 +182,25 @@ def test_sweep_sil_runs_the_exported_c(tmp_path):
     assert code != 0 and "stsmc" in err and not (tmp_path / "other").exists()
     code, _, err = cli(["sweep", "step", "--resume", str(tmp_path / "c")])
     assert code == 0, err
+
+
+def test_a_sweep_refuses_a_model_its_workers_cannot_load(arm):
+    import dataclasses
+
+    from arm3dof.model.mismatch import PlantChange, plant_model
+    from arm3dof.studies.sweep import plan_sweep
+
+    built = dataclasses.replace(arm, model=plant_model(arm, PlantChange(mass_scale=1.3)))
+    with pytest.raises(ConfigError, match="pass the URDF path"):
+        plan_sweep(arm, _step(0.5), ["stsmc"], 2, 0, model=built)
+
+
+def test_a_tune_resume_needs_the_same_model(heavy, tmp_path):
+    out = tmp_path / "tune"
+    argv = ["tune", "stsmc", "--swarm", "2", "--iters", "1", *SHORT]
+    assert cli([*argv, "--model", str(heavy), "--out", str(out)])[0] == 0
+    code, _, err = cli([*argv[:-2], "--iters", "2", *SHORT, "--resume", str(out)])
+    assert code != 0 and "model" in err
+    code, _, err = cli([*argv[:-2], "--iters", "2", *SHORT, "--model", str(heavy),
+                        "--resume", str(out)])
+    assert code == 0, err
