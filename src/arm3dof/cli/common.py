@@ -21,6 +21,7 @@ __all__ = [
     "add_controller_options",
     "add_engine_arguments",
     "add_mismatch_arguments",
+    "add_model_argument",
     "add_robot_arguments",
     "add_time_options",
     "choice",
@@ -28,7 +29,9 @@ __all__ = [
     "controller_list",
     "controller_options",
     "controller_spec",
+    "describe_model",
     "fmt",
+    "load_model_from",
     "load_robot_from",
     "load_scenario_from",
     "nonneg_float",
@@ -210,6 +213,30 @@ def load_robot_from(args: argparse.Namespace):
         return load_robot(urdf=args.urdf, package_dirs=dirs, lock_joints=lock, joints=joints)
     name = {n.lower(): n for n in available_robots()}.get(args.robot.lower(), args.robot)
     return load_robot(name, package_dirs=dirs, lock_joints=lock, joints=joints)
+
+
+def add_model_argument(p: argparse.ArgumentParser) -> None:
+    """``--model URDF``: the controllers' model (e.g. ``arm3dof identify``'s model.urdf)."""
+    p.add_argument("--model", type=Path, metavar="URDF",
+                   help="the controllers' model: their feed-forward, computed torque, "
+                        "prediction and default gains come from this URDF (e.g. the "
+                        "model.urdf of `arm3dof identify`), the plant stays the robot with "
+                        "its plant changes; its joints must be the robot's")
+
+
+def load_model_from(args: argparse.Namespace, robot: Any):
+    """The controllers' model of ``--model`` (the robot itself without it); a model whose
+    joints differ from the robot's is refused, naming them."""
+    from ..identify.controller_model import controller_model
+
+    return controller_model(robot, getattr(args, "model", None))
+
+
+def describe_model(robot: Any, model: Any) -> str | None:
+    """The summary line of a ``--model`` (None without one)."""
+    if model is robot:
+        return None
+    return f"controllers' model: {model.urdf_path} (the plant stays {robot.name})"
 
 
 #: ``--backend`` choices and how a command's summary line names them

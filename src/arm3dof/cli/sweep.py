@@ -16,11 +16,13 @@ from .common import (
     Progress,
     add_controller_options,
     add_engine_arguments,
+    add_model_argument,
     add_robot_arguments,
     add_time_options,
     controller_classes,
     controller_list,
     controller_options,
+    load_model_from,
     load_robot_from,
     load_scenario_from,
     nonneg_float,
@@ -106,6 +108,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     add_time_options(p)
     add_controller_options(p)
     add_engine_arguments(p)
+    add_model_argument(p)
+    p.add_argument("--sil", type=Path, metavar="DIR",
+                   help="software in the loop: the controller exported in DIR (arm3dof "
+                        "export) runs in place of the law, with its gains (one controller)")
     p.set_defaults(func=cmd_sweep)
     return p
 
@@ -136,7 +142,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             robot, scenario, classes, args.samples, args.seed,
             executor=executor, workers=args.workers, dask_address=args.dask,  # type: ignore[arg-type]
             chunk_size=args.chunk, distributions=dist, gains=args.gains,
-            controller_options=controller_options(args))
+            controller_options=controller_options(args), model=load_model_from(args, robot),
+            sil=args.sil)
         out, lock = claim_out_dir(args.out, f"sweep-{scenario.name}", args.force)
     with lock:
         return _sweep(args, plan, out)
