@@ -51,7 +51,7 @@ def metrics_table(exp: Experiment) -> str:
 def oscillation_table(exp: Experiment) -> str | None:
     """The steady-state oscillation of each controller that oscillates (and the predicted
     limit cycle where there is one), or None when nothing oscillates."""
-    rows = []
+    rows: list[tuple[str, str, str]] = []
     start = cutoff = None
     for name, m in exp.metrics.items():
         osc = m.oscillation
@@ -66,19 +66,23 @@ def oscillation_table(exp: Experiment) -> str | None:
                 c = cycles[j]
                 pred = ("     none" if c is None
                         else f"{fmt(c.amplitude, 4):>9} {fmt(c.frequency, 2):>8}")
-            rows.append(f"{label if j == 0 else '':<10} {jn:<10} {fmt(osc.frequency[j], 2):>8} "
-                        f"{fmt(osc.amplitude_s[j], 4):>11} {fmt(osc.amplitude_u[j], 3):>10} "
-                        f"{fmt(100 * osc.hf_power[j], 1):>9}  {pred}")
+            rows.append((label if j == 0 else "", jn,
+                         f"{fmt(osc.frequency[j], 2):>8} {fmt(osc.amplitude_s[j], 4):>11} "
+                         f"{fmt(osc.amplitude_u[j], 3):>10} "
+                         f"{fmt(100 * osc.hf_power[j], 1):>9}  {pred}"))
     if not rows:
         return None
-    head = (f"{'controller':<10} {'joint':<10} {'f [Hz]':>8} {'|s| [rad/s]':>11} "
+    cw = max(10, *(len(r[0]) for r in rows))  # columns as wide as the longest name
+    jw = max(10, *(len(r[1]) for r in rows))
+    lines = [f"{label:<{cw}} {jn:<{jw}} {rest}" for label, jn, rest in rows]
+    head = (f"{'controller':<{cw}} {'joint':<{jw}} {'f [Hz]':>8} {'|s| [rad/s]':>11} "
             f"{'|u| [N·m]':>10} {f'>{cutoff:g} Hz [%]':>9}")
     if exp.limit_cycles:
         head += "  predicted |s|, f [Hz]"
     title = (f"steady-state oscillation from t = {start:g} s (FFT; |x| = √2 RMS; predicted: "
              "describing function of the law with the actuator lag)" if exp.limit_cycles
              else f"steady-state oscillation from t = {start:g} s (FFT; |x| = √2 RMS)")
-    return "\n".join([title, head, "-" * len(head), *rows])
+    return "\n".join([title, head, "-" * len(head), *lines])
 
 
 def reported_comparison(exp: Experiment, reported: Mapping[str, Mapping[str, Any]],
@@ -93,7 +97,8 @@ def reported_comparison(exp: Experiment, reported: Mapping[str, Mapping[str, Any
     """
     figures = (("rise [s]", "rise_time"), ("settle [s]", "settling_time"),
                ("over [%]", "overshoot"), ("under [%]", "undershoot"))
-    lines = [f"{'controller':<10} {'joint':<7} {'figure':<11} {'arm3dof':>9} {label:>9} "
+    jw = max(7, *(len(j) for m in exp.metrics.values() for j in m.joint_names))
+    lines = [f"{'controller':<10} {'joint':<{jw}} {'figure':<11} {'arm3dof':>9} {label:>9} "
              f"{'diff':>9}"]
     lines.append("-" * len(lines[0]))
     for name, m in exp.metrics.items():
@@ -107,7 +112,8 @@ def reported_comparison(exp: Experiment, reported: Mapping[str, Mapping[str, Any
             for i, (text, a, b) in enumerate(rows):
                 lines.append(
                     f"{cls.display_name() if j == 0 and i == 0 else '':<10} "
-                    f"{str(j + 1) if i == 0 else '':<7} {text:<11} {fmt(a):>9} {fmt(b):>9} "
+                    f"{m.joint_names[j] if i == 0 else '':<{jw}} {text:<11} {fmt(a):>9} "
+                    f"{fmt(b):>9} "
                     f"{fmt(a - b):>9}"
                 )
     return "\n".join(lines)

@@ -21,7 +21,16 @@ import numpy as np
 
 from ..exceptions import ConfigError
 
-__all__ = ["BatchDisturbance", "Disturbance", "Friction", "Noise", "Pulse", "subtract_friction"]
+__all__ = [
+    "MAX_DISTURBANCE",
+    "MAX_FRICTION",
+    "BatchDisturbance",
+    "Disturbance",
+    "Friction",
+    "Noise",
+    "Pulse",
+    "subtract_friction",
+]
 
 
 def subtract_friction(u: np.ndarray, v: np.ndarray, fv: np.ndarray, fs: np.ndarray,
@@ -51,6 +60,25 @@ def subtract_friction(u: np.ndarray, v: np.ndarray, fv: np.ndarray, fs: np.ndarr
     return out
 
 
+#: The largest friction coefficient [N·m·s/rad or N·m] and disturbance amplitude [N·m]:
+#: far above any arm's (the thesis: 0.003 and 0.04), far below where ``Fv θ̇`` or ``u − τd``
+#: could leave float64's range at the divergence speed.
+MAX_FRICTION = 1e9
+MAX_DISTURBANCE = 1e9
+
+
+def _real(x: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return (not isinstance(x, bool) and isinstance(x, int | float | np.floating | np.integer)
+            and bool(np.isfinite(float(x))))  # type: ignore[arg-type]
+
+
+def _check_amplitude(what: str, amplitude: object) -> None:
+    if not (_real(amplitude) and abs(float(amplitude)) <= MAX_DISTURBANCE):  # type: ignore[arg-type]
+        raise ConfigError(f"{what} amplitude must be a finite number in [-{MAX_DISTURBANCE:g}, "
+                          f"{MAX_DISTURBANCE:g}] N·m, got {amplitude!r}")
+
+
 @dataclass(frozen=True)
 class Friction:
     """Coulomb + viscous joint friction, on the plant only.
@@ -70,10 +98,18 @@ class Friction:
     def __post_init__(self) -> None:
         if self.law not in ("sign", "smooth"):
             raise ConfigError(f"friction law must be 'sign' or 'smooth', got {self.law!r}")
-        if self.eps <= 0:
-            raise ConfigError(f"friction eps must be > 0 rad/s, got {self.eps}")
-        if np.any(np.asarray(self.viscous) < 0) or np.any(np.asarray(self.coulomb) < 0):
-            raise ConfigError("friction coefficients must be >= 0")
+        if not (_real(self.eps) and self.eps > 0):  # NaN passed ``eps <= 0``: tanh(v/nan)
+            raise ConfigError(f"friction eps must be a finite number > 0 rad/s, got "
+                              f"{self.eps!r}")
+        for what, value in (("viscous", self.viscous), ("coulomb", self.coulomb)):
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"friction {what} must be numbers, got {value!r}") from None
+            # NaN passed ``< 0`` and made every run diverge; inf · 0 is NaN at rest
+            if arr.ndim > 1 or not np.all((arr >= 0) & (arr <= MAX_FRICTION)):
+                raise ConfigError(f"friction {what} coefficients must be finite numbers in "
+                                  f"[0, {MAX_FRICTION:g}], got {value!r}")
 
     @property
     def active(self) -> bool:
@@ -111,6 +147,12 @@ class Pulse:
     joints: tuple[int, ...] = ()
     shape: Literal["rect", "half-sine"] = "rect"
 
+    def __post_init__(self) -> None:
+        _check_amplitude("pulse", self.amplitude)
+        if not (_real(self.start) and _real(self.end)):
+            raise ConfigError(f"pulse start and end must be finite numbers [s], got "
+                              f"{self.start!r}, {self.end!r}")
+
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
         if self.end <= self.start:
             raise ConfigError(f"pulse end ({self.end} s) must be after its start ({self.start} s)")
@@ -134,6 +176,11 @@ class Noise:
     seed: int = 0
     joints: tuple[int, ...] = ()
     kind: Literal["uniform", "gaussian"] = "uniform"
+
+    def __post_init__(self) -> None:
+        _check_amplitude("noise", self.amplitude)
+        if not float(self.amplitude) >= 0:
+            raise ConfigError(f"noise amplitude must be >= 0 N·m, got {self.amplitude!r}")
 
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
         rng = np.random.Generator(np.random.PCG64(self.seed))

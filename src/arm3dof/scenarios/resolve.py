@@ -84,7 +84,7 @@ class ResolvedScenario:
         parts.append("friction on" if self.friction is not None and self.friction.active
                      else "no friction")
         if sc.disturbance is not None and sc.disturbance.active:
-            parts.append(_disturbance_words(sc))
+            parts.append(_disturbance_words(sc, tuple(self.robot.joint_names)))
         if sc.actuator is not None and sc.actuator.active:
             parts.append(_actuator_words(sc.actuator))
         if sc.sensor is not None and sc.sensor.active:
@@ -154,13 +154,16 @@ def _reference_words(sc: Scenario, adapted: bool) -> str:
     return type(ref).__name__.lower()
 
 
-def _disturbance_words(sc: Scenario) -> str:
+def _disturbance_words(sc: Scenario, names: tuple[str, ...] = ()) -> str:
+    """The disturbance in words; a pulse's joints by name (``names``: the robot's joints)."""
     dist = sc.disturbance
     assert dist is not None
     words = []
     for p in dist.pulses:
         shape = "" if p.shape == "rect" else f" {p.shape}"
-        joints = "" if not p.joints else f" on joints {[j + 1 for j in p.joints]}"
+        on = [names[j] if 0 <= j < len(names) else str(j) for j in p.joints]
+        joints = "" if not p.joints else f" on {'joint' if len(on) == 1 else 'joints'} " \
+            f"{', '.join(on)}"
         words.append(f"a {p.amplitude:g} N·m{shape} pulse at {p.start:g}–{p.end:g} s{joints}")
     if dist.noise is not None:
         nz = dist.noise

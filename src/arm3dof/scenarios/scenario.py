@@ -451,7 +451,10 @@ def scenario_from_dict(data: dict[str, Any], name: str, seed: int = 0) -> Scenar
 def _check_times(sc: Scenario) -> None:
     from ..simulate import check_substeps, control_steps
 
-    check_substeps(sc.substeps, control_steps(sc.duration, sc.h))
+    steps = control_steps(sc.duration, sc.h)
+    check_substeps(sc.substeps, steps)
+    if sc.sensor is not None:  # the differentiator's steps of one run, before anything runs
+        sc.sensor.check_work(steps)
 
 
 #: the directory of the shipped scenarios (kept under its old private name for callers)

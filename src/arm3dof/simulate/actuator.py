@@ -45,10 +45,13 @@ class Actuator:
     rate_limit: float = math.inf
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.tau, int | float) and math.isfinite(self.tau)
-                and self.tau >= 0):
+        if not (isinstance(self.tau, int | float) and not isinstance(self.tau, bool)
+                and math.isfinite(self.tau) and self.tau >= 0):
             raise ConfigError(f"actuator.tau must be a finite number >= 0 s, got {self.tau!r}")
-        if not (isinstance(self.rate_limit, int | float) and self.rate_limit > 0):
+        # any tau >= 0 and rate > 0 keep response() finite (tests/test_blame.py): a
+        # subnormal tau or rate overflows t / tau or |d| / R to inf, which exp and min absorb
+        if not (isinstance(self.rate_limit, int | float)
+                and not isinstance(self.rate_limit, bool) and self.rate_limit > 0):
             raise ConfigError(f"actuator.rate_limit must be > 0 N·m/s, got "
                               f"{self.rate_limit!r}")
 

@@ -10,24 +10,34 @@ acts inside every stage, an actuator lag is evaluated exactly at the stage times
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
+from ..exceptions import Diverged
 from ..model.perturbations import subtract_friction
 from ..model.plant import AbaKernel
+from .blame import divergence_cause
 from .problem import Problem, raise_diverged, result_of
 from .result import SimResult
 
 __all__ = ["run"]
 
 
-def run(p: Problem, aba: AbaKernel, note: str = "") -> SimResult:
+def run(p: Problem, aba: AbaKernel, note: str = "", *, blame: bool = True) -> SimResult:
     """Simulate ``p`` with the forward dynamics ``aba`` (the plant's kernel for the batch);
-    ``note``: why the native loop did not take it (recorded in the result).
+    ``note``: why the native loop did not take it (recorded in the result); ``blame``:
+    when a run diverges, find the input that caused it (:mod:`.blame`; recorded in
+    ``SimResult.divergence_cause`` and said by :class:`Diverged`).
 
     Raises:
         Diverged: a run diverged and ``p.mode`` is ``"raise"``.
+        ConfigError: Levant's differentiator would take too many steps
+            (:meth:`~.sensor.Sensor.check_work`).
     """
+    if p.sensor is not None:
+        p.sensor.check_work(p.steps, p.q0.shape[0])
+    cause = ""
     controller, t, h, substeps = p.controller, p.t, p.h, p.substeps
     batch, n = p.q0.shape
     steps, mode, max_speed = p.steps, p.mode, p.max_speed
@@ -39,9 +49,12 @@ def run(p: Problem, aba: AbaKernel, note: str = "") -> SimResult:
     x[1] = p.v0
     x_start = x.copy()
 
-    rec = np.empty((t.size, 2, batch, n))  # recorded state, time-major while running
-    u_rec = np.empty((t.size, batch, n))
-    s_rec = np.empty((t.size, batch, n)) if controller.has_surface else None
+    # recorded straight into the result's (B, T, n) layout: no time-major copy to transpose
+    # (that copy was 40 % of a run's peak memory; docs/reliability.md, "Bounded work")
+    q_out = np.empty((batch, t.size, n))
+    v_out = np.empty((batch, t.size, n))
+    u_out = np.empty((batch, t.size, n))
+    s_out = np.empty((batch, t.size, n)) if controller.has_surface else None
     diverged = np.zeros(batch, dtype=bool)
     diverged_k = np.full(batch, t.size, dtype=int)
 
@@ -61,7 +74,7 @@ def run(p: Problem, aba: AbaKernel, note: str = "") -> SimResult:
     fbuf = np.empty((batch, n))
     act = p.actuator
     sense = p.sensor.start(x[0], x[1], h) if p.sensor is not None else None
-    tau_rec = np.empty((t.size, batch, n)) if act is not None else None
+    tau_out = np.empty((batch, t.size, n)) if act is not None else None
     tau_act: np.ndarray | None = None  # the actuator's torque at the period's start
     views = {id(st): (st[0].T, st[1].T) for st in (x, xs)}
     tau_t, acc_t = tau.T, k[1].T
@@ -78,15 +91,16 @@ def run(p: Problem, aba: AbaKernel, note: str = "") -> SimResult:
         aba(q_t, v_t, tau_t, acc_t)
 
     for i in range(t.size):
-        rec[i] = x
+        q_out[:, i] = x[0]
+        v_out[:, i] = x[1]
         qm, vm = (x[0], x[1]) if sense is None else sense.measure(x[0], x[1])
         u, s = controller.compute(qm, vm, q_ref[i], v_ref[i], a_ref[i], bool(moving[i]))
-        u_rec[i] = u
-        if s_rec is not None and s is not None:
-            s_rec[i] = s
-        if act is not None and tau_rec is not None:
+        u_out[:, i] = u
+        if s_out is not None and s is not None:
+            s_out[:, i] = s
+        if act is not None and tau_out is not None:
             tau_act = u.copy() if tau_act is None else tau_act
-            tau_rec[i] = tau_act
+            tau_out[:, i] = tau_act
         if i == steps:
             break
         u_held = u - tau_d[i]
@@ -119,20 +133,24 @@ def run(p: Problem, aba: AbaKernel, note: str = "") -> SimResult:
         bad &= ~diverged
         if bad.any():
             runs = np.flatnonzero(bad)
+            if blame and not cause:
+                seen = (qm, vm) if sense is not None else (q_out[:, i], v_out[:, i])
+                cause = divergence_cause(p, lambda q: run(q, aba, note, blame=False),
+                                         int(runs[0]), i, *seen, u_out[:, i])
             if mode == "raise":
+                if cause:
+                    raise Diverged(f"{p.scenario or 'simulation'}: run {int(runs[0])} diverged "
+                                   f"at t = {float(t[i + 1]):.4g} s: {cause}",
+                                   time=float(t[i + 1]), runs=runs.tolist())
                 raise_diverged(p, int(runs[0]), float(t[i + 1]), runs.tolist())
             diverged |= bad
             diverged_k[bad] = i + 1
         x[:, diverged] = x_start[:, diverged]  # park diverged runs; samples blanked below
 
-    q_out = np.ascontiguousarray(rec[:, 0].transpose(1, 0, 2))
-    v_out = np.ascontiguousarray(rec[:, 1].transpose(1, 0, 2))
-    u_out = np.ascontiguousarray(u_rec.transpose(1, 0, 2))
-    s_out = None if s_rec is None else np.ascontiguousarray(s_rec.transpose(1, 0, 2))
-    tau_out = None if tau_rec is None else np.ascontiguousarray(tau_rec.transpose(1, 0, 2))
     for b in np.flatnonzero(diverged):
         for arr in (q_out, v_out, u_out, s_out, tau_out):
             if arr is not None:
                 arr[b, diverged_k[b]:] = np.nan
-    return result_of(p, q_out, v_out, u_out, s_out, tau_out, diverged, diverged_k, "numpy",
-                     note)
+    result = result_of(p, q_out, v_out, u_out, s_out, tau_out, diverged, diverged_k, "numpy",
+                       note)
+    return replace(result, divergence_cause=cause) if cause else result

@@ -46,6 +46,9 @@ class SimResult:
             The two agree to rounding, not to the bit (:func:`arm3dof.simulate.simulate`).
         backend_note: why the native loop did not run (the law does not trace, no
             compiler, an actuator or sensor, ``backend="numpy"`` asked for, ...), or "".
+        divergence_cause: when a run diverged, the input that caused it where that can be
+            told (a sensor or actuator that destabilises finite gains, a law whose torque
+            overflows; :mod:`arm3dof.simulate.blame`), as one clause, else "".
     """
 
     t: np.ndarray
@@ -67,6 +70,7 @@ class SimResult:
     tau: np.ndarray | None = None
     backend: str = ""
     backend_note: str = ""
+    divergence_cause: str = ""
 
     def __post_init__(self) -> None:
         for name in ("t", "q", "v", "u", "q_ref", "v_ref", "a_ref", "e", "s", "diverged",
@@ -91,6 +95,7 @@ class SimResult:
             controller=self.controller, scenario=self.scenario, h=self.h,
             torque_limit=self.torque_limit, tau=None if self.tau is None else self.tau[sl],
             backend=self.backend, backend_note=self.backend_note,
+            divergence_cause=self.divergence_cause if self.diverged[b] else "",
         )
 
     def to_frame(self) -> pd.DataFrame:

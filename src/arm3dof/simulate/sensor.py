@@ -35,9 +35,38 @@ import numpy as np
 
 from ..exceptions import ConfigError
 
-__all__ = ["VELOCITY_SOURCES", "Sensor", "SensorState"]
+__all__ = [
+    "MAX_LIPSCHITZ",
+    "MAX_NOISE",
+    "MAX_OBSERVER_STEPS",
+    "MAX_RESOLUTION",
+    "MIN_LIPSCHITZ",
+    "MIN_RESOLUTION",
+    "VELOCITY_SOURCES",
+    "Sensor",
+    "SensorState",
+]
 
 VELOCITY_SOURCES = ("true", "difference", "levant")
+#: The finest encoder resolution [rad] (2π / 2⁴⁰ is 6e-12): below it ``q / res`` leaves
+#: float64's range for a subnormal resolution (1e-320 rad gave inf) and says nothing more.
+MIN_RESOLUTION = 1e-12
+#: The coarsest resolution and the largest noise [rad]: one turn.
+MAX_RESOLUTION = MAX_NOISE = 2 * math.pi
+#: Levant's ``L`` [rad/s²]: the observer's gains ``1.5 √L`` and ``1.1 L`` stay finite and
+#: its increments ``h L`` stay far from overflow.
+MIN_LIPSCHITZ, MAX_LIPSCHITZ = 1e-9, 1e12
+#: Most Euler steps of the differentiator in one simulation (periods × substeps × runs).
+MAX_OBSERVER_STEPS = 20_000_000
+#: Measured seconds per observer step (a Python loop of NumPy calls, 3 joints, one core of
+#: a loaded machine: 12 µs for one run, 16 µs for a batch of 50): for the refusal's estimate.
+OBSERVER_STEP_SECONDS = 1.2e-5
+
+
+def _real(x: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return (not isinstance(x, bool) and isinstance(x, int | float)
+            and math.isfinite(float(x)))
 
 
 @dataclass(frozen=True)
@@ -61,21 +90,49 @@ class Sensor:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("resolution", "noise"):
+        for name, top in (("resolution", MAX_RESOLUTION), ("noise", MAX_NOISE)):
             x = getattr(self, name)
-            if not (isinstance(x, int | float) and math.isfinite(x) and x >= 0):
-                raise ConfigError(f"sensor.{name} must be a finite number >= 0 rad, got {x!r}")
+            if not (_real(x) and 0 <= x <= top):
+                raise ConfigError(f"sensor.{name} must be a number in [0, {top:g}] rad, got "
+                                  f"{x!r}")
+        if 0 < self.resolution < MIN_RESOLUTION:  # q / res would overflow (1e-320: inf)
+            raise ConfigError(f"sensor.resolution must be 0 (exact) or at least "
+                              f"{MIN_RESOLUTION:g} rad, got {self.resolution!r}")
         if self.velocity not in VELOCITY_SOURCES:
             raise ConfigError(f"sensor.velocity must be one of {', '.join(VELOCITY_SOURCES)}, "
                               f"got {self.velocity!r}")
-        if not (isinstance(self.lipschitz, int | float) and math.isfinite(self.lipschitz)
-                and self.lipschitz > 0):
-            raise ConfigError(f"sensor.lipschitz must be a finite number > 0 rad/s², got "
-                              f"{self.lipschitz!r}")
+        if not (_real(self.lipschitz) and MIN_LIPSCHITZ <= self.lipschitz <= MAX_LIPSCHITZ):
+            raise ConfigError(f"sensor.lipschitz must be a number in [{MIN_LIPSCHITZ:g}, "
+                              f"{MAX_LIPSCHITZ:g}] rad/s², got {self.lipschitz!r}")
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) \
                 or not 1 <= self.substeps <= 1000:
             raise ConfigError(f"sensor.substeps must be an integer in [1, 1000], got "
                               f"{self.substeps!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) \
+                or not 0 <= self.seed < 2**64:
+            raise ConfigError(f"sensor.seed must be an integer in [0, 2**64), got {self.seed!r}")
+
+    def observer_steps(self, steps: int, batch: int = 1) -> int:
+        """The differentiator's Euler steps over ``steps`` control periods of ``batch`` runs
+        (0 unless ``velocity`` is ``"levant"``): what :func:`check_work` bounds."""
+        return int(steps) * self.substeps * int(batch) if self.velocity == "levant" else 0
+
+    def check_work(self, steps: int, batch: int = 1) -> None:
+        """Refuse a run whose differentiator would take more than :data:`MAX_OBSERVER_STEPS`
+        Euler steps (control periods × ``substeps`` × runs), saying the estimate.
+
+        Raises:
+            ConfigError: too many observer steps (the message says how long they would take).
+        """
+        work = self.observer_steps(steps, batch)
+        if work > MAX_OBSERVER_STEPS:
+            minutes = steps * self.substeps * OBSERVER_STEP_SECONDS * (1 + 0.007 * batch) / 60
+            raise ConfigError(
+                f"Levant's differentiator: {steps} control periods × {self.substeps} "
+                f"observer steps (sensor.substeps) × {batch} run(s) is {work:.3g} observer "
+                f"steps, about {minutes:.3g} min; at most "
+                f"{MAX_OBSERVER_STEPS:.0e} are allowed (fewer sensor.substeps, a larger h, a "
+                "shorter run or fewer runs)")
 
     @property
     def active(self) -> bool:
