@@ -134,9 +134,9 @@ def run(p: Problem, aba: AbaKernel, note: str = "", *, blame: bool = True) -> Si
         if bad.any():
             runs = np.flatnonzero(bad)
             if blame and not cause:
-                seen = (qm, vm) if sense is not None else (q_out[:, i], v_out[:, i])
+                q_seen, v_seen = (qm, vm) if sense is not None else (q_out[:, i], v_out[:, i])
                 cause = divergence_cause(p, lambda q: run(q, aba, note, blame=False),
-                                         int(runs[0]), i, *seen, u_out[:, i])
+                                         int(runs[0]), i, q_seen, v_seen, u_out[:, i])
             if mode == "raise":
                 if cause:
                     raise Diverged(f"{p.scenario or 'simulation'}: run {int(runs[0])} diverged "
