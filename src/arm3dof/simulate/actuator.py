@@ -81,8 +81,9 @@ class Actuator:
             return tau0 + np.sign(d) * np.minimum(rate * t, np.abs(d))
         if not math.isfinite(rate):
             return u - d * math.exp(-t / self.tau)
-        t1 = np.maximum((np.abs(d) - rate * self.tau) / rate, 0.0)
-        ramp = tau0 + np.sign(d) * rate * np.minimum(t, t1)
-        start = np.where(t1 > 0, np.sign(d) * rate * self.tau, d)  # u − τ at t1
-        relax = u - start * np.exp(-np.maximum(t - t1, 0.0) / self.tau)
+        with np.errstate(over="ignore"):  # R τa or (t − t1)/τa past float64: inf, absorbed
+            t1 = np.maximum((np.abs(d) - rate * self.tau) / rate, 0.0)
+            ramp = tau0 + np.sign(d) * rate * np.minimum(t, t1)
+            start = np.where(t1 > 0, np.sign(d) * rate * self.tau, d)  # u − τ at t1
+            relax = u - start * np.exp(-np.maximum(t - t1, 0.0) / self.tau)
         return np.where(t <= t1, ramp, relax)
