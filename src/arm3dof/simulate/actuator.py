@@ -45,10 +45,13 @@ class Actuator:
     rate_limit: float = math.inf
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.tau, int | float) and math.isfinite(self.tau)
-                and self.tau >= 0):
+        if not (isinstance(self.tau, int | float) and not isinstance(self.tau, bool)
+                and math.isfinite(self.tau) and self.tau >= 0):
             raise ConfigError(f"actuator.tau must be a finite number >= 0 s, got {self.tau!r}")
-        if not (isinstance(self.rate_limit, int | float) and self.rate_limit > 0):
+        # any tau >= 0 and rate > 0 keep response() finite (tests/test_blame.py): a
+        # subnormal tau or rate overflows t / tau or |d| / R to inf, which exp and min absorb
+        if not (isinstance(self.rate_limit, int | float)
+                and not isinstance(self.rate_limit, bool) and self.rate_limit > 0):
             raise ConfigError(f"actuator.rate_limit must be > 0 N·m/s, got "
                               f"{self.rate_limit!r}")
 
@@ -78,8 +81,9 @@ class Actuator:
             return tau0 + np.sign(d) * np.minimum(rate * t, np.abs(d))
         if not math.isfinite(rate):
             return u - d * math.exp(-t / self.tau)
-        t1 = np.maximum((np.abs(d) - rate * self.tau) / rate, 0.0)
-        ramp = tau0 + np.sign(d) * rate * np.minimum(t, t1)
-        start = np.where(t1 > 0, np.sign(d) * rate * self.tau, d)  # u − τ at t1
-        relax = u - start * np.exp(-np.maximum(t - t1, 0.0) / self.tau)
+        with np.errstate(over="ignore"):  # R τa or (t − t1)/τa past float64: inf, absorbed
+            t1 = np.maximum((np.abs(d) - rate * self.tau) / rate, 0.0)
+            ramp = tau0 + np.sign(d) * rate * np.minimum(t, t1)
+            start = np.where(t1 > 0, np.sign(d) * rate * self.tau, d)  # u − τ at t1
+            relax = u - start * np.exp(-np.maximum(t - t1, 0.0) / self.tau)
         return np.where(t <= t1, ramp, relax)
