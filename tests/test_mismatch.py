@@ -39,13 +39,16 @@ def arm():
 @pytest.mark.parametrize(
     ("kwargs", "words"),
     [
-        ({"payload": -1.0}, "payload must be >= 0"),
+        ({"payload": -1.0}, "payload must be in"),
+        ({"payload": 1e300}, "payload must be in"),
         ({"payload": float("nan")}, "payload [kg] must be finite"),
         ({"payload": True}, "payload [kg] must be a number"),
         ({"payload": "2"}, "must be a number"),
-        ({"mass_scale": 0.0}, "mass_scale must be > 0"),
+        ({"mass_scale": 0.0}, "mass_scale must be in"),
+        ({"mass_scale": 1e-320}, "mass_scale must be in"),
+        ({"friction_scale": 1e300}, "friction_scale must be in"),
         ({"mass_scale": float("inf")}, "mass_scale must be finite"),
-        ({"friction_scale": -0.5}, "friction_scale must be >= 0"),
+        ({"friction_scale": -0.5}, "friction_scale must be in"),
         ({"payload_inertia": 0.01}, "needs a payload mass"),
         ({"payload": 1.0, "payload_inertia": [1.0, -1.0, 1.0]}, "positive semi-definite"),
         ({"payload": 1.0, "payload_inertia": [1.0, 1.0, 3.0]}, "triangle inequality"),
@@ -83,7 +86,7 @@ def test_parse_plant_table():
         parse_plant_table({"paylod": 1.0})
     with pytest.raises(ConfigError, match="must be a table"):
         parse_plant_table([1.0])  # type: ignore[arg-type]
-    with pytest.raises(ConfigError, match="mass_scale must be > 0"):
+    with pytest.raises(ConfigError, match="mass_scale must be in"):
         parse_plant_table({"mass_scale": -1})
 
 

@@ -113,9 +113,12 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     if diverged:
         which = ", ".join(f"{exp.controllers[n].display_name()} diverged at t = {t:g} s"
                           for n, t in diverged.items())
+        causes = [c for n in diverged if (c := exp.results[n].divergence_cause)]
+        hint = ("; ".join(causes) if causes else
+                f"try smaller gains, a smaller --h (now {sc.h:g} s) or more --substeps (now "
+                f"{sc.substeps})")
         print(f"arm3dof: error: {which} (non-finite state or |v| > 1000 rad/s; what was "
-              f"simulated until then is in {out}, NaN after it); try smaller gains, a smaller "
-              f"--h (now {sc.h:g} s) or more --substeps (now {sc.substeps})", file=sys.stderr)
+              f"simulated until then is in {out}, NaN after it); {hint}", file=sys.stderr)
         return 4
     return 0
 

@@ -153,14 +153,14 @@ class PlantChange:
         for k in given:  # normalised (per-joint values as tuples), still hashable
             object.__setattr__(self, k, getattr(opts, k))
         payload = _finite(self.payload, "payload [kg]")
-        if payload < 0:
-            raise ConfigError(f"payload must be >= 0 kg, got {payload}")
+        if not 0 <= payload <= 1e6:
+            raise ConfigError(f"payload must be in [0, 1e6] kg, got {payload}")
         scale = _finite(self.mass_scale, "mass_scale")
-        if not scale > 0:
-            raise ConfigError(f"mass_scale must be > 0, got {scale}")
+        if not 1e-6 <= scale <= 1e6:
+            raise ConfigError(f"mass_scale must be in [1e-6, 1e6], got {scale}")
         fscale = _finite(self.friction_scale, "friction_scale")
-        if fscale < 0:
-            raise ConfigError(f"friction_scale must be >= 0, got {fscale}")
+        if not 0 <= fscale <= 1e6:
+            raise ConfigError(f"friction_scale must be in [0, 1e6], got {fscale}")
         object.__setattr__(self, "payload", payload)
         object.__setattr__(self, "mass_scale", scale)
         object.__setattr__(self, "friction_scale", fscale)

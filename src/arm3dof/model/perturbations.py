@@ -5,7 +5,7 @@ Friction (3.58) is ``F(θ̇) = Fv θ̇ + Fs sgn(θ̇)`` per joint, evaluated ins
 
 Disturbances ``τd(t)`` are sampled on the control grid and held over each control period
 (like the torque): a rectangular or half-sine pulse (the payload) plus seeded white noise.
-Defaults (SPEC §2; the thesis does not give the pulse per joint or the noise law): a
+Defaults (docs/model.md; the thesis does not give the pulse per joint or the noise law): a
 10 N·m rectangular pulse on every joint from 2.0 s to 2.5 s, and noise drawn uniformly from
 [−0.1, 0.1] N·m, independently per joint and per control period, from ``numpy``'s PCG64
 generator with the given seed.

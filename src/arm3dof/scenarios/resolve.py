@@ -107,6 +107,8 @@ def plant_words(change: PlantChange) -> str:
         words.append(f"masses × {change.mass_scale:g}")
     if change.friction_scale != 1.0:
         words.append(f"friction × {change.friction_scale:g}")
+    if change.engine != "pinocchio":
+        words.append(change.engine_words())
     return "plant: " + ", ".join(words)
 
 

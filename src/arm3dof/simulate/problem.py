@@ -44,8 +44,9 @@ __all__ = [
 MAX_STEPS = 10_000_000
 #: Largest number of RK4 steps of one run: control steps × substeps (time stays bounded).
 MAX_PLANT_STEPS = 10_000_000
-#: Most values a batch records (samples × runs × joints): about 72 bytes each at the peak,
-#: so about 2 GB; a 3-joint run of :data:`MAX_STEPS` control steps fits.
+#: Most values a batch records (samples × runs × joints): at most about 75 bytes each at
+#: the peak for one run and 42 for a batch (measured, tests/test_bounded_work.py), so about
+#: 2.3 GB; a 3-joint run of :data:`MAX_STEPS` control steps fits.
 MAX_RECORDED = 30_000_000
 _ON_DIVERGENCE = ("auto", "raise", "mark")
 BACKENDS = ("auto", "numpy", "native")
