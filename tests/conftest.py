@@ -72,3 +72,16 @@ def workdir(tmp_path, monkeypatch):
         put(tmp_path / "in" / name, text)
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+@pytest.fixture(autouse=True)
+def _registry_as_it_was():
+    """Every test leaves the controller registry as it found it: a plug-in file loaded by one
+    test (its class registers itself under its name) must not take that name from the next
+    test that loads the same class another way (an entry point, another path)."""
+    from arm3dof.controllers import CONTROLLERS
+
+    before = dict(CONTROLLERS)
+    yield
+    CONTROLLERS.clear()
+    CONTROLLERS.update(before)
