@@ -9,9 +9,7 @@ Classes covered (each with several members, not one example):
   another format or version), another seed, scenario or gains, a chunk whose checksum is
   valid but whose content is not this sweep's: refused in one line or recomputed with a
   warning, never a traceback, never mixed;
-* bounded work: the product samples × controllers × steps and a chunk's recorded values,
-  refused before anything is created, with the estimate;
-* progress: the rate shown while running is the summary's figure.
+(bounded work and the progress rate: tests/test_sweep_bounds.py).
 """
 
 from __future__ import annotations
@@ -28,14 +26,14 @@ from pathlib import Path
 import pytest
 
 from _cli import cli
+from _sweeps import one_line_error, urdf_with_mass
 from arm3dof.controllers import CONTROLLERS
 from arm3dof.exceptions import ConfigError
-from arm3dof.robots import bundled_urdf_dir, load_robot
+from arm3dof.robots import load_robot
 from arm3dof.scenarios import load_scenario
-from arm3dof.studies.sweep import plan_sweep, run_sweep
 from arm3dof.studies.sweep import plugins as sweep_plugins
+from arm3dof.studies.sweep import run_sweep
 from arm3dof.studies.sweep.config import config_digest
-from arm3dof.studies.sweep.plan import MAX_CHUNK_VALUES, MAX_SWEEP_STEPS, check_work
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "controllers" / "pd_gravity.py"
@@ -48,15 +46,6 @@ def _forget_user_controllers():
     yield
     CONTROLLERS.clear()
     CONTROLLERS.update(before)
-
-
-def _one_line_error(code: int, err: str) -> str:
-    """The error of a refused command: exit 3, one line on stderr, no traceback."""
-    assert code == 3, err
-    assert "Traceback" not in err
-    lines = [ln for ln in err.splitlines() if ln.startswith("arm3dof: error:")]
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 def _interrupt(out: Path, chunk: int = 1) -> None:
@@ -110,12 +99,12 @@ def plugin_sweep(_plugin_sweeps, tmp_path):
 def test_resume_refuses_a_plugin_it_was_not_told_to_run(plugin_sweep):
     whole, part, spec, src = plugin_sweep
     before = _snapshot(part)
-    line = _one_line_error(*cli([*BASE, "--resume", str(part)])[::2])
+    line = one_line_error(*cli([*BASE, "--resume", str(part)])[::2])
     assert f"would execute the plug-in file {src.resolve()}" in line
     assert f"--controllers {src.resolve()}:PDGravity" in line and "--trust-plugins" in line
     assert _snapshot(part) == before  # refused before anything was touched
     # a built-in named alone does not allow the plug-in either
-    line = _one_line_error(*cli([*BASE, "--resume", str(part), "--controllers", "smc"])[::2])
+    line = one_line_error(*cli([*BASE, "--resume", str(part), "--controllers", "smc"])[::2])
     assert "would execute" in line
 
 
@@ -135,11 +124,11 @@ def test_a_plugin_file_changed_since_the_start_is_refused(plugin_sweep, allow):
     """Named or trusted, a file whose bytes changed would mix two laws in one sweep."""
     whole, part, spec, src = plugin_sweep
     src.write_text(src.read_text() + "\n# edited\n")
-    line = _one_line_error(*cli([*BASE, "--resume", str(part),
+    line = one_line_error(*cli([*BASE, "--resume", str(part),
                                  *[a.format(spec=spec) for a in allow]])[::2])
     assert f"{src.resolve()} changed since the sweep started" in line
     src.unlink()
-    line = _one_line_error(*cli([*BASE, "--resume", str(part),
+    line = one_line_error(*cli([*BASE, "--resume", str(part),
                                  *[a.format(spec=spec) for a in allow]])[::2])
     assert "is gone" in line
 
@@ -150,7 +139,7 @@ def test_naming_a_controller_the_sweep_does_not_use_is_refused(plugin_sweep, tmp
     whole, part, spec, _ = plugin_sweep
     other = tmp_path / "other.py"
     shutil.copy(EXAMPLE, other)
-    line = _one_line_error(*cli([*BASE, "--resume", str(part), "--controllers",
+    line = one_line_error(*cli([*BASE, "--resume", str(part), "--controllers",
                                  named.format(other=other)])[::2])
     assert "the sweep does not use" in line
 
@@ -192,7 +181,7 @@ def test_a_plugin_named_only_in_sweep_json_is_never_imported(tmp_path, monkeypat
             monkeypatch.syspath_prepend("")
     digest = hashlib.sha256((evil_dir / f"{name}.py").read_bytes()).hexdigest()
     out = _forged(tmp_path, source, digest)
-    line = _one_line_error(*cli([*BASE, "--resume", str(out)])[::2])
+    line = one_line_error(*cli([*BASE, "--resume", str(out)])[::2])
     assert "would execute" in line and "--trust-plugins" in line
     assert (str(evil_dir) in line) if kind == "file" else (f"the module {name}" in line)
     assert not marker.exists()
@@ -207,7 +196,7 @@ def test_an_installed_entry_point_loads_without_asking(monkeypatch):
 
 
 def test_trust_plugins_needs_resume(tmp_path):
-    line = _one_line_error(*cli([*BASE, "--trust-plugins", "--out", str(tmp_path / "x")])[::2])
+    line = one_line_error(*cli([*BASE, "--trust-plugins", "--out", str(tmp_path / "x")])[::2])
     assert "--trust-plugins goes with --resume" in line
     assert not (tmp_path / "x").exists()
 
@@ -233,16 +222,9 @@ def builtin_sweep(_builtin_sweeps, tmp_path):
     return whole, mine
 
 
-def _urdf_with_mass(tmp_path: Path, mass: str) -> Path:
-    text = (bundled_urdf_dir() / "arm3dof.urdf").read_text()
-    path = tmp_path / "myarm.urdf"
-    path.write_text(text.replace('<mass value="5.0"/>', f'<mass value="{mass}"/>', 1))
-    return path
-
-
 @pytest.mark.parametrize("change", ["mass", "length"])
 def test_a_urdf_changed_between_runs_is_refused(tmp_path, change):
-    urdf = _urdf_with_mass(tmp_path, "5.0")
+    urdf = urdf_with_mass(tmp_path, "5.0")
     out = tmp_path / "u"
     argv = [*BASE, "--controllers", "smc", "--urdf", str(urdf)]
     assert cli([*argv, "--out", str(out)])[0] == 0
@@ -256,7 +238,7 @@ def test_a_urdf_changed_between_runs_is_refused(tmp_path, change):
         assert m is not None
         urdf.write_text(text.replace(m.group(1), '<origin xyz="0 0 0.123"', 1))
     before = _snapshot(out)
-    line = _one_line_error(*cli([*BASE, "--resume", str(out)])[::2])
+    line = one_line_error(*cli([*BASE, "--resume", str(out)])[::2])
     assert f"the robot {urdf} now has another model" in line
     assert _snapshot(out) == before
     # the API with the new robot: the same refusal, named
@@ -319,7 +301,7 @@ def test_an_edited_sweep_json_is_one_line(builtin_sweep, edit, redigest, words):
         edit(config)
         _write_config(part, config, redigest=redigest)
     before = _snapshot(part)
-    line = _one_line_error(*cli([*BASE, "--resume", str(part)])[::2])
+    line = one_line_error(*cli([*BASE, "--resume", str(part)])[::2])
     assert words in line
     assert _snapshot(part) == before
 
@@ -513,106 +495,3 @@ def test_a_rewritten_sweep_json_recomputes_every_chunk(builtin_sweep, tmp_path, 
     assert code == 0, err
     for name in ("samples.csv", "summary.json"):
         assert (part / name).read_bytes() == (fresh / name).read_bytes()
-
-
-# -- bounded work ----------------------------------------------------------------------------
-@pytest.mark.parametrize(("argv", "words"), [
-    (["--samples", "1000000", "--controllers", "pid,smc,stsmc,ctc,asta,istsmc",
-      "--duration", "100"],
-     "6 controllers × 10000 control steps × 1 substeps is 60,000,000,000 RK4 steps, about"),
-    (["--samples", "1000000", "--duration", "10", "--substeps", "4"],
-     "× 1000 control steps × 4 substeps is 12,000,000,000 RK4 steps"),
-    (["--samples", "1000", "--chunk", "1000", "--duration", "40"],
-     "a chunk of 1000 samples × 4001 time steps × 3 joints is 12,003,000 recorded values, "
-     "about 1.8 GB while it runs"),
-    (["--samples", "1000", "--chunk", "1000", "--duration", "40", "--workers", "2"],
-     "3.6 GB for 2 processes"),
-])
-def test_a_sweep_too_large_is_refused_with_its_estimate(tmp_path, argv, words):
-    out = tmp_path / "big"
-    line = _one_line_error(*cli(["sweep", "step", *argv, "--out", str(out)])[::2])
-    assert words in line and "at most" in line
-    assert not out.exists()
-
-
-def test_check_work_bounds_the_product_not_each_factor():
-    check_work(1_000_000, 3, 1000, 1, 64, 3)  # the largest default-sized sweep: allowed
-    steps = 1_000_000  # each factor within its own bound, the product at the sweep's
-    check_work(MAX_SWEEP_STEPS // steps, 1, steps, 1, 1, 3)
-    with pytest.raises(ConfigError, match="RK4 steps, about .* in one process"):
-        check_work(MAX_SWEEP_STEPS // steps + 1, 1, steps, 1, 1, 3)
-    with pytest.raises(ConfigError, match="RK4 steps"):
-        check_work(MAX_SWEEP_STEPS // steps // 2, 1, steps // 2, 5, 1, 3)  # substeps count
-    check_work(1, 1, MAX_CHUNK_VALUES // 3 - 1, 1, 1, 3)
-    with pytest.raises(ConfigError, match="recorded values"):
-        check_work(1, 1, MAX_CHUNK_VALUES // 3, 1, 1, 3)
-    # planning a sweep applies it before anything is built
-    with pytest.raises(ConfigError, match="RK4 steps"):
-        plan_sweep(load_robot("arm3dof"), load_scenario("step").with_options(duration=100.0),
-                   ["pid", "smc", "stsmc", "ctc", "asta", "istsmc"], 1_000_000, 0)
-
-
-# -- progress --------------------------------------------------------------------------------
-def _rates(err: str, out: str) -> tuple[float, float, str]:
-    bar = re.findall(r"(\d+)/(\d+) samples · ([\d.]+) samples/s", err)
-    summary = re.search(r"simulated (\d+) samples in [\d.]+ s \(([\d.]+) samples/s", out)
-    assert bar and summary, (err, out)
-    return float(bar[-1][2]), float(summary.group(2)), f"{bar[-1][0]}/{bar[-1][1]}"
-
-
-@pytest.mark.parametrize("deleted", [[], [2], [0, 2]], ids=["whole", "partial-last",
-                                                            "two-with-partial"])
-def test_the_progress_rate_is_the_summary_rate(tmp_path, deleted):
-    """The progress line's rate disagreed with the summary's: the summary divided by the
-    whole call (the summary and box plots included), the progress line counted every
-    chunk as full (a resumed partial chunk twice as fast). Both are now this call's samples
-    over the time from its start to its last chunk."""
-    out = tmp_path / "p"
-    argv = ["sweep", "step", "--samples", "10", "--chunk", "4", "--duration", "0.3",
-            "--controllers", "smc"]
-    code, stdout, err = cli([*argv, "--out", str(out)])
-    assert code == 0, err
-    if deleted:
-        for c in deleted:
-            next((out / "chunks").glob(f"chunk-{c:05d}-*.csv")).unlink()
-        code, stdout, err = cli([*argv, "--resume", str(out)])
-        assert code == 0, err
-    bar, summary, have = _rates(err, stdout)
-    assert have == "10/10"
-    assert abs(bar - summary) <= 0.1 + 0.02 * summary, (bar, summary)
-    computed = int(re.search(r"simulated (\d+) samples", stdout).group(1))  # type: ignore[union-attr]
-    assert computed == {(): 10, (2,): 2, (0, 2): 6}[tuple(deleted)]
-
-
-def test_the_summary_throughput_excludes_the_summary_and_plots(tmp_path):
-    res = run_sweep(load_robot("arm3dof"), load_scenario("step").with_options(duration=0.3),
-                    ["smc"], 4, 0, tmp_path / "t", chunk_size=2)
-    assert 0 < res.simulated < res.elapsed
-    assert res.throughput == res.computed_samples / res.simulated
-    again = run_sweep(load_robot("arm3dof"), load_scenario("step").with_options(
-        duration=0.3), ["smc"], 4, 0, tmp_path / "t", chunk_size=2, resume=True)
-    assert again.computed_samples == 0 and again.simulated == 0
-    assert again.throughput != again.throughput  # NaN: nothing simulated
-
-
-def test_a_urdf_edited_between_two_sweeps_in_one_process_is_loaded_again(tmp_path):
-    """A worker caches its robot by spec (the URDF's path); an edited file at that path was
-    simulated from the cache, the old arm under the new model's digest. Each chunk now
-    checks its worker's robot against the sweep's model digest and loads it again."""
-    sc = load_scenario("step").with_options(duration=0.3)
-    urdf = _urdf_with_mass(tmp_path, "5.0")
-    run_sweep(load_robot(urdf=urdf), sc, ["smc"], 4, 0, tmp_path / "a", chunk_size=2)
-    text = urdf.read_text()
-    cut = text.rindex('<mass value="5.0"/>')  # the last link's: it moves with every joint
-    urdf.write_text(text[:cut] + '<mass value="1.0"/>' + text[cut + len('<mass value="5.0"/>'):])
-    edited = run_sweep(load_robot(urdf=urdf), sc, ["smc"], 4, 0, tmp_path / "b",
-                       chunk_size=2)
-    fresh_dir = tmp_path / "fresh"
-    fresh_dir.mkdir()
-    other = fresh_dir / "otherarm.urdf"  # never loaded before: no cache
-    shutil.copy(urdf, other)
-    fresh = run_sweep(load_robot(urdf=other), sc, ["smc"], 4, 0, tmp_path / "c",
-                      chunk_size=2)
-    first = (tmp_path / "a" / "samples.csv").read_bytes()
-    assert edited.files["samples.csv"].read_bytes() == fresh.files["samples.csv"].read_bytes()
-    assert edited.files["samples.csv"].read_bytes() != first
