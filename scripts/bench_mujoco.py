@@ -28,10 +28,10 @@ from arm3dof import load_robot, load_scenario
 from arm3dof.controllers import get_controller
 from arm3dof.controllers.gains import resolve_gains
 from arm3dof.controllers.options import options_for
-from arm3dof.engines.mujoco import simulate_mujoco
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.scenarios import resolve_scenario
 from arm3dof.simulate import simulate
+from arm3dof.simulate.mujoco import simulate_mujoco
 
 GIVEN = {"law": "thesis", "switching": "tanh", "eps": None, "torque_limit": None,
          "anti_windup": True}

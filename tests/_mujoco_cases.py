@@ -55,7 +55,7 @@ def run_kwargs(robot, res) -> dict[str, Any]:
 def both(robot_name: str, law: str, friction: bool | Friction = True, backend: str = "numpy",
          options: Any = None, **changes: Any):
     """The Pinocchio plant's and the MuJoCo plant's results of one run."""
-    from arm3dof.engines.mujoco import simulate_mujoco
+    from arm3dof.simulate.mujoco import simulate_mujoco
 
     robot, res, plant, controller = setup(robot_name, friction=friction, **changes)
     kw = run_kwargs(robot, res)

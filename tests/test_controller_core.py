@@ -47,14 +47,6 @@ ARM = load_robot("arm3dof")
 DYN = Dynamics(ARM)
 
 
-@pytest.fixture(autouse=True)
-def _forget_user_controllers():
-    before = dict(CONTROLLERS)
-    yield
-    CONTROLLERS.clear()
-    CONTROLLERS.update(before)
-
-
 def _cli(argv: list[str]) -> tuple[int, str, str]:
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

@@ -40,15 +40,20 @@ def test_no_module_outside_controllers_names_a_controller():
     assert found == []
 
 
-def _imports(path: Path) -> set[str]:
-    """The arm3dof modules ``path`` imports (absolute dotted names)."""
-    rel = path.relative_to(PACKAGE.parent).with_suffix("")
-    parts = list(rel.parts)
-    package = parts if parts[-1] == "__init__" else parts[:-1]
-    if parts[-1] == "__init__":
-        package = parts[:-1]
+def _imports(path: Path, runtime: bool = False) -> set[str]:
+    """The arm3dof modules ``path`` imports (absolute dotted names, with the names imported
+    from them); ``runtime``: not those under ``if TYPE_CHECKING:`` (annotations only)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip: set[int] = set()
+    if runtime:
+        for node in ast.walk(tree):
+            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+                skip.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    package = list(path.relative_to(PACKAGE.parent).with_suffix("").parts[:-1])
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package[: len(package) - node.level + 1]
@@ -116,7 +121,7 @@ LAYERS = {
     "native": 7,
     "export": 8,
     "simulate": 9,
-    "scenarios": 10, "engines": 10,
+    "scenarios": 10,
     "analysis": 11,
     "identify": 12, "viz": 12,
     "report": 13,
@@ -133,32 +138,6 @@ def _part(path: Path) -> str:
         else "__init__"
 
 
-def _runtime_imports(path: Path) -> set[str]:
-    """The arm3dof modules ``path`` imports at run time (not under ``if TYPE_CHECKING:``)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    typing_only = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            typing_only.update(id(n) for stmt in node.body for n in ast.walk(stmt))
-    rel = path.relative_to(PACKAGE.parent).with_suffix("")
-    package = list(rel.parts[:-1])
-    out = set()
-    for node in ast.walk(tree):
-        if id(node) in typing_only:
-            continue
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package[: len(package) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            if mod.startswith("arm3dof."):
-                out.add(mod)
-        elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names if a.name.startswith("arm3dof."))
-    return out
-
-
 def test_every_part_has_a_layer():
     parts = {_part(p) for p in MODULES}
     assert parts - set(LAYERS) == set()
@@ -168,7 +147,7 @@ def test_no_part_imports_a_higher_layer():
     upward = []
     for path in MODULES:
         here = _part(path)
-        for mod in _runtime_imports(path):
+        for mod in _imports(path, runtime=True):
             there = mod.split(".")[1]
             if there in LAYERS and LAYERS[there] > LAYERS[here]:
                 upward.append(f"{path.relative_to(PACKAGE)} -> {mod}")

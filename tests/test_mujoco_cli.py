@@ -239,7 +239,7 @@ def test_certify_on_mujoco(tmp_path, robot):
 # -- the Python API -------------------------------------------------------------------------
 def test_simulate_refuses_what_the_engine_cannot_take():
     from _mujoco_cases import run_kwargs, setup
-    from arm3dof.engines.mujoco_options import MujocoOptions
+    from arm3dof.model.mujoco_options import MujocoOptions
     from arm3dof.simulate import simulate, simulate_cost
 
     robot, res, plant, controller = setup("arm3dof")

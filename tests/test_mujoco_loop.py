@@ -24,7 +24,7 @@ from arm3dof.simulate.sensor import Sensor
 pytest.importorskip("mujoco")
 
 from _mujoco_cases import both, run_kwargs, setup  # noqa: E402
-from arm3dof.engines.mujoco import MujocoOptions, simulate_mujoco  # noqa: E402
+from arm3dof.simulate.mujoco import MujocoOptions, simulate_mujoco  # noqa: E402
 
 #: the issue's agreement target [rad] over the 10 s step, without friction
 AGREE = 1e-6

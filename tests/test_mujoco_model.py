@@ -9,15 +9,15 @@ import sys
 import numpy as np
 import pytest
 
-from arm3dof.engines.mujoco_options import MujocoOptions, parse_mujoco_keys
 from arm3dof.exceptions import ConfigError
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.model.mismatch import PlantChange, plant_model
+from arm3dof.model.mujoco_options import MujocoOptions, parse_mujoco_keys
 from arm3dof.robots import available_robots, load_robot
 
 mujoco = pytest.importorskip("mujoco")
 
-from arm3dof.engines.mujoco.model import (  # noqa: E402
+from arm3dof.simulate.mujoco.model import (  # noqa: E402
     build_model,
     joint_addresses,
 )
@@ -131,9 +131,9 @@ def test_mujoco_keys_refused_with_another_engine():
 
 def test_without_mujoco_the_import_says_which_extra_to_install():
     code = ("import sys; sys.modules['mujoco'] = None\n"
-            "import arm3dof.engines.mujoco_options\n"
+            "import arm3dof.model.mujoco_options\n"
             "try:\n"
-            "    import arm3dof.engines.mujoco\n"
+            "    import arm3dof.simulate.mujoco\n"
             "except Exception as exc:\n"
             "    print(type(exc).__name__, exc, sep='|')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -27,17 +27,6 @@ SPEC = f"{EXAMPLE}:PDGravity"
 SHORT = ["--duration", "0.5"]
 
 
-
-
-@pytest.fixture(autouse=True)
-def _forget_user_controllers():
-    """Each test starts with the built-in registry (a file's class registers itself)."""
-    before = dict(CONTROLLERS)
-    yield
-    CONTROLLERS.clear()
-    CONTROLLERS.update(before)
-
-
 # -- the example plug-in through every command ------------------------------------------------
 def test_pd_gravity_runs_in_run_and_compare(tmp_path):
     code, out, err = cli(["run", "step", "--controller", SPEC, "--out", str(tmp_path / "r"),

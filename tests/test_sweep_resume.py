@@ -27,7 +27,6 @@ import pytest
 
 from _cli import cli
 from _sweeps import one_line_error, urdf_with_mass
-from arm3dof.controllers import CONTROLLERS
 from arm3dof.exceptions import ConfigError
 from arm3dof.robots import load_robot
 from arm3dof.scenarios import load_scenario
@@ -38,14 +37,6 @@ from arm3dof.studies.sweep.config import config_digest
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "controllers" / "pd_gravity.py"
 BASE = ["sweep", "step", "--samples", "6", "--chunk", "2", "--duration", "0.3", "--seed", "4"]
-
-
-@pytest.fixture(autouse=True)
-def _forget_user_controllers():
-    before = dict(CONTROLLERS)
-    yield
-    CONTROLLERS.clear()
-    CONTROLLERS.update(before)
 
 
 def _interrupt(out: Path, chunk: int = 1) -> None:

@@ -13,7 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from ..controllers import CONTROLLERS, Controller, get_controller
-from ..controllers.options import add_option_arguments, options_from_namespace, unused_options
+from ..controllers.options import (
+    add_option_arguments,
+    choice,
+    options_from_namespace,
+    unused_options,
+)
 from ..exceptions import ConfigError
 
 __all__ = [
@@ -45,23 +50,6 @@ __all__ = [
 
 
 # -- argument types -------------------------------------------------------------------------
-def choice(allowed: Sequence[str]):
-    """An argparse type accepting one of ``allowed`` (case-insensitive), with a "did you
-    mean" otherwise."""
-
-    def check(text: str) -> str:
-        lower = {a.lower(): a for a in allowed}
-        if text.lower() in lower:
-            return lower[text.lower()]
-        close = difflib.get_close_matches(text, allowed, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise argparse.ArgumentTypeError(
-            f"invalid choice: {text!r} (choose from {', '.join(allowed)}){hint}")
-
-    check.__name__ = "choice"
-    return check
-
-
 def seed(text: str) -> int:
     """A seed: an integer in [0, 2**32)."""
     try:

@@ -36,6 +36,7 @@ __all__ = [
     "OPTIONS",
     "ControllerOptions",
     "add_option_arguments",
+    "choice",
     "option_flag",
     "options_for",
     "options_from_namespace",
@@ -46,7 +47,7 @@ __all__ = [
 ]
 
 
-def _choice(allowed: Sequence[str]) -> Callable[[str], str]:
+def choice(allowed: Sequence[str]) -> Callable[[str], str]:
     """An argparse type: one of ``allowed`` (any case), with a "did you mean" otherwise."""
 
     def check(text: str) -> str:
@@ -207,7 +208,7 @@ def add_option_arguments(parser: argparse.ArgumentParser,
         if meta["action"]:
             kw.update(dest=f.name, action=meta["action"])
         else:
-            kw["type"] = _choice(meta["choices"]) if meta["choices"] else meta["arg"]
+            kw["type"] = choice(meta["choices"]) if meta["choices"] else meta["arg"]
             if f.default is not None:
                 kw["default"] = f.default
             if meta["metavar"]:

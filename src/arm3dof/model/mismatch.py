@@ -20,8 +20,8 @@ the changed friction, and :func:`parse_plant_table` reads a scenario's ``[plant]
     engine = "mujoco"             # the plant on MuJoCo (default "pinocchio")
     armature = 0.05               # MuJoCo-only keys: docs/mujoco.md
 
-The engine (``"pinocchio"``, the default, or ``"mujoco"``: :mod:`arm3dof.engines.mujoco`)
-and the MuJoCo-only keys (:data:`~arm3dof.engines.mujoco_options.MUJOCO_KEYS`: armature,
+The engine (``"pinocchio"``, the default, or ``"mujoco"``: :mod:`arm3dof.simulate.mujoco`)
+and the MuJoCo-only keys (:data:`~arm3dof.model.mujoco_options.MUJOCO_KEYS`: armature,
 damping, frictionloss, limits, motor_lag, coulomb) travel with the change; the Pinocchio
 engine refuses those keys.
 """
@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..engines.mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 from ..exceptions import ConfigError
 from ..robots import Robot
+from .mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 from .perturbations import Friction
 
 __all__ = [
@@ -121,9 +121,9 @@ class PlantChange:
             mass unchanged; the payload is not scaled).
         friction_scale: factor on the viscous and Coulomb friction coefficients, >= 0.
         engine: the plant's physics engine, ``"pinocchio"`` (the package's RK4 over
-            Pinocchio's ABA) or ``"mujoco"`` (:func:`arm3dof.engines.mujoco.simulate_mujoco`).
+            Pinocchio's ABA) or ``"mujoco"`` (:func:`arm3dof.simulate.mujoco.simulate_mujoco`).
         armature, damping, frictionloss, limits, motor_lag, coulomb: what the MuJoCo plant
-            adds (:class:`~arm3dof.engines.mujoco_options.MujocoOptions`; None: not given,
+            adds (:class:`~arm3dof.model.mujoco_options.MujocoOptions`; None: not given,
             MuJoCo's default); refused with the Pinocchio engine.
 
     Raises:
@@ -245,7 +245,7 @@ def parse_plant_table(table: Mapping[str, Any] | None) -> PlantChange:
 
     Keys: ``payload`` [kg], ``payload_inertia`` [kg·m²], ``mass_scale``,
     ``friction_scale``, ``engine`` and the MuJoCo-only keys
-    (:data:`~arm3dof.engines.mujoco_options.MUJOCO_KEYS`); all optional.
+    (:data:`~arm3dof.model.mujoco_options.MUJOCO_KEYS`); all optional.
 
     Raises:
         ConfigError: not a table, an unknown key, a value out of range, or a MuJoCo-only

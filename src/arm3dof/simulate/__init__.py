@@ -24,8 +24,8 @@ same bytes: the same inputs on the same backend give the same bytes (any batch, 
 threads); the two backends agree to rounding only.
 
 A third path integrates the plant with another engine: ``engine="mujoco"`` hands the same
-arguments to :func:`arm3dof.engines.mujoco.simulate_mujoco` (MuJoCo's RK4, with what
-:class:`~arm3dof.engines.mujoco_options.MujocoOptions` adds; ``SimResult.backend`` is
+arguments to :func:`arm3dof.simulate.mujoco.simulate_mujoco` (MuJoCo's RK4, with what
+:class:`~arm3dof.model.mujoco_options.MujocoOptions` adds; ``SimResult.backend`` is
 ``"mujoco"``; docs/mujoco.md). :func:`simulate_cost` has no MuJoCo path: it returns None
 there, and the caller simulates and takes J of the result.
 """
@@ -39,8 +39,8 @@ from typing import Literal
 import numpy as np
 
 from ..controllers.base import Controller
-from ..engines.mujoco_options import MujocoOptions
 from ..exceptions import ConfigError
+from ..model.mujoco_options import MujocoOptions
 from ..model.perturbations import Disturbance, Friction
 from ..model.plant import Plant
 from . import native_backend, numpy_backend
@@ -139,7 +139,7 @@ def simulate(
         sil: an export directory (``arm3dof export``): its C runs in place of the law,
             software in the loop (:mod:`.sil_backend`; ``backend`` is then not used).
         engine: the plant's physics engine: ``"pinocchio"`` (the backends above) or
-            ``"mujoco"`` (:func:`arm3dof.engines.mujoco.simulate_mujoco`, needs ``pip
+            ``"mujoco"`` (:func:`arm3dof.simulate.mujoco.simulate_mujoco`, needs ``pip
             install "arm3dof[mujoco]"``; ``backend`` must be ``"auto"``, no ``sil``;
             ``threads``: MuJoCo models stepped in parallel, None: one).
         mujoco: what the MuJoCo plant adds (armature, damping, dry friction, joint limits,
@@ -150,7 +150,7 @@ def simulate(
         ConfigError: inconsistent times or shapes, or an engine that cannot take the options.
     """
     if _check_engine(engine, mujoco, backend, sil):
-        from ..engines.mujoco.loop import simulate_mujoco
+        from .mujoco.loop import simulate_mujoco
 
         res = simulate_mujoco(plant, controller, reference, q0, v0, duration=duration, h=h,
                               substeps=substeps, friction=friction, disturbance=disturbance,

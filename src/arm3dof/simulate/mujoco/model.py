@@ -18,7 +18,7 @@ Plant changes (payload, mass scale: :func:`arm3dof.model.mismatch.plant_model`) 
 to the Pinocchio model first, and the MuJoCo model is built from the changed one, so both
 engines see the same parameters. The viscous friction coefficient of the package's law goes
 into ``dof_damping`` (so MuJoCo evaluates it at every RK4 stage, as the Pinocchio plant
-does); the Coulomb part is applied by the loop (:mod:`arm3dof.engines.mujoco.loop`).
+does); the Coulomb part is applied by the loop (:mod:`arm3dof.simulate.mujoco.loop`).
 
 Reference: E. Todorov, T. Erez, Y. Tassa, "MuJoCo: A physics engine for model-based
 control", IEEE/RSJ IROS 2012.
@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...exceptions import UnsupportedModel
-from ..mujoco_options import MujocoOptions
+from ...model.mujoco_options import MujocoOptions
 from ._require import mujoco
 from .stages import ENGINE_LOCK
 

@@ -23,7 +23,7 @@ When each force is evaluated:
   That is the only difference from the Pinocchio plant; it is of the order of
   ``Fs · dt`` while the joints move and larger near rest, where ``sgn`` switches (5e-4 rad
   over the thesis's step with STSMC). ``coulomb="stage"`` evaluates it at every RK4 stage
-  instead, through MuJoCo's passive-force callback (:mod:`arm3dof.engines.mujoco.stages`),
+  instead, through MuJoCo's passive-force callback (:mod:`arm3dof.simulate.mujoco.stages`),
   and the gap closes to rounding (1e-10 rad).
 * ``frictionloss``, joint limits: MuJoCo's soft constraints, solved at every stage.
 * the motor lag: MuJoCo's actuator activation (``dyntype = filter``), integrated by RK4 with the
@@ -55,15 +55,15 @@ import pinocchio as pin
 
 from ...controllers.base import Controller
 from ...exceptions import ConfigError, Diverged
+from ...model.mujoco_options import MujocoOptions
 from ...model.perturbations import Disturbance, Friction
 from ...robots import Robot
-from ...simulate.actuator import Actuator
-from ...simulate.problem import check_batch, check_substeps, control_steps
-from ...simulate.references import Reference
-from ...simulate.result import SimResult
-from ...simulate.sensor import Sensor
 from ...util.arrays import as_real
-from ..mujoco_options import MujocoOptions
+from ..actuator import Actuator
+from ..problem import check_batch, check_substeps, control_steps
+from ..references import Reference
+from ..result import SimResult
+from ..sensor import Sensor
 from ._require import mujoco
 from .model import actuator_addresses, build_model, joint_addresses
 from .stages import coulomb_at_every_stage
@@ -169,7 +169,7 @@ def simulate_mujoco(
     """:func:`arm3dof.simulate.simulate` with the plant integrated by MuJoCo's RK4.
 
     The arguments are ``simulate``'s (without ``backend``) and ``options``, what MuJoCo adds
-    to the rigid-body plant (:class:`~arm3dof.engines.mujoco_options.MujocoOptions`).
+    to the rigid-body plant (:class:`~arm3dof.model.mujoco_options.MujocoOptions`).
     ``plant`` is a :class:`~arm3dof.model.dynamics.Dynamics` or a
     :class:`~arm3dof.model.batch.PlantBatch` (one model per run, its own friction), see
     :func:`plant_models`. ``actuator`` may be a lag without a rate limit (MuJoCo's

@@ -1,5 +1,5 @@
 """Coulomb friction at every RK4 stage of MuJoCo's integrator, through its passive-force
-callback (``mjcb_passive``), for :func:`~arm3dof.engines.mujoco.loop.simulate_mujoco`'s
+callback (``mjcb_passive``), for :func:`~arm3dof.simulate.mujoco.loop.simulate_mujoco`'s
 ``coulomb="stage"``.
 
 MuJoCo holds ``qfrc_applied`` constant over one ``mj_step``, so a friction torque given
@@ -7,7 +7,7 @@ there is evaluated once per step. ``mjcb_passive`` is called by every evaluation
 passive forces, i.e. at each of RK4's four stages at that stage's velocity: subtracting
 ``Fs sgn(θ̇)`` (or ``Fs tanh(θ̇/ε)``) there evaluates the friction exactly where the Pinocchio
 plant does. MuJoCo has one such callback per process, and no model compiles while one
-written in Python is installed, so :data:`ENGINE_LOCK` (which :func:`~arm3dof.engines.mujoco.
+written in Python is installed, so :data:`ENGINE_LOCK` (which :func:`~arm3dof.simulate.mujoco.
 model.build_model` also takes) serialises the runs that use it against every compile and
 other such runs in this process; a callback installed by someone else is refused.
 """

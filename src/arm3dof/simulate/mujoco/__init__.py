@@ -8,7 +8,7 @@ Importing this package needs the optional ``mujoco`` extra (``pip install
 friction, joint limits, motor lag).
 """
 
-from ..mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
+from ...model.mujoco_options import MUJOCO_KEYS, MujocoOptions, parse_mujoco_keys
 from ._require import mujoco  # noqa: F401  (raises the one-line error without MuJoCo)
 from .loop import simulate_mujoco
 from .model import build_model
