@@ -103,7 +103,7 @@ def test_sil_refuses_another_law_period_or_robot(tmp_path):
     with pytest.raises(ExportError, match="switching = 'tanh', this run's is 'sign'"):
         both("stsmc", rob, setup, folder, switching="sign")
     rob3, setup3 = setup_for("ur5", duration=0.2)
-    with pytest.raises(ExportError, match="another robot"):
+    with pytest.raises(ExportError, match="another controller model"):
         both("stsmc", rob3, setup3, folder)
 
 

@@ -14,6 +14,7 @@ from _cli import cli
 from arm3dof import load_robot, load_scenario, run_experiment
 from arm3dof.exceptions import ConfigError
 from arm3dof.identify.controller_model import controller_model
+from arm3dof.robots import bundled_urdf_dir
 from arm3dof.studies.experiment import manifest
 
 SHORT = ["--duration", "0.5"]
@@ -204,3 +205,27 @@ def test_a_tune_resume_needs_the_same_model(heavy, tmp_path):
     code, _, err = cli([*argv[:-2], "--iters", "2", *SHORT, "--model", str(heavy),
                         "--resume", str(out)])
     assert code == 0, err
+
+
+def test_an_export_with_a_model_runs_in_the_loop_as_the_model_run(tmp_path):
+    """``export --model`` bakes the model's terms into the C: in the loop (``--sil``) it gives
+    the run with ``--model`` to rounding; without ``--model`` the run refuses the directory."""
+    model = tmp_path / "heavier.urdf"
+    text = (bundled_urdf_dir() / "arm3dof.urdf").read_text()
+    model.write_text(text.replace('<mass value="5.0"/>', '<mass value="6.5"/>'))
+    ctrl = tmp_path / "ctrl"
+    code, _, err = cli(["export", "stsmc", "--model", str(model), "--out", str(ctrl)])
+    assert code == 0, err
+    short = ["--duration", "0.5", "--viz", "none", "--controller", "stsmc"]
+    code, _, err = cli(["run", "step", "--model", str(model), *short, "--out",
+                        str(tmp_path / "m")])
+    assert code == 0, err
+    code, _, err = cli(["run", "step", "--model", str(model), "--sil", str(ctrl), *short,
+                        "--out", str(tmp_path / "s")])
+    assert code == 0, err
+    q = [np.loadtxt(tmp_path / d / "trajectory.csv", delimiter=",", skiprows=1,
+                    usecols=range(2, 5)) for d in ("m", "s")]
+    assert np.abs(q[0] - q[1]).max() <= 1e-9
+    code, _, err = cli(["run", "step", "--sil", str(ctrl), *short, "--out",
+                        str(tmp_path / "n")])
+    assert code == 3 and "another controller model" in err

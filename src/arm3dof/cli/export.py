@@ -9,9 +9,11 @@ from pathlib import Path
 
 from .common import (
     add_controller_options,
+    add_model_argument,
     add_robot_arguments,
     controller_options,
     controller_spec,
+    load_model_from,
     load_robot_from,
     warn_unused_options,
 )
@@ -29,13 +31,15 @@ def build_controller(args: argparse.Namespace):
     from ..scenarios import load_scenario, resolve_scenario
 
     robot = load_robot_from(args)
+    model = load_model_from(args, robot)  # the controller's model: --model, or the robot
     cls = get_controller(args.controller)
     warn_unused_options(args, [cls])
     sc = load_scenario(args.scenario).with_options(h=args.h)
     setup = resolve_scenario(robot, sc, None)
     h = setup.scenario.h
-    table = resolve_gains(cls, robot, setup.q0, args.gains, h=h)
-    ctrl = cls(Dynamics(robot), table, **options_for(cls, robot, controller_options(args)))
+    table = resolve_gains(cls, robot, setup.q0, args.gains, h=h,
+                          design=None if model is robot else model)
+    ctrl = cls(Dynamics(model), table, **options_for(cls, robot, controller_options(args)))
     return robot, ctrl, h, setup.q0
 
 
@@ -80,6 +84,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("controller", type=controller_spec,
                    help="a registered controller or FILE.py:ClassName")
     add_robot_arguments(p)
+    add_model_argument(p)
     p.add_argument("--gains", action="append", default=None, metavar="FILE|DIR|thesis",
                    help="gains TOML, a tune directory or the preset 'thesis' (repeatable; "
                         "default as for `arm3dof run`)")

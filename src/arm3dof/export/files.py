@@ -209,8 +209,9 @@ def check_export(folder: Path, ctrl: Controller, h: float) -> dict[str, Any]:
     fp = fingerprint_digest(ctrl.model.model)
     robot = meta.get("robot", {})
     if robot.get("fingerprint") != fp:
-        raise ExportError(f"{folder} was exported for another robot ({robot.get('name')}, "
-                          "fingerprint differs) than this run's")
+        raise ExportError(f"{folder} was exported for another controller model "
+                          f"({robot.get('name')}, or its --model; fingerprint differs) than "
+                          "this run's")
     if meta.get("controller") != ctrl.name:
         raise ExportError(f"{folder} was exported for the law {meta.get('controller')!r}, "
                           f"this run's is {ctrl.name!r}")
