@@ -447,7 +447,13 @@ def section_any_arm(study: Study) -> list[str]:
         "so only computed torque, which decouples the joints through M(q), settles it. "
         "Wherever the design predicts this (a slowest rate under 0.5 1/s, or 1.5 1/s for "
         "STSMC), `arm3dof run` warns, names the reason and points to a smaller `--h` or "
-        "`arm3dof tune` (`default_caveat`).")
+        "`arm3dof tune` (`default_caveat`). "
+        "Within 5 s no diagonal defaults can settle every law on Kinova or xArm7: the "
+        "fastest mode must stay stable at h (a velocity gain times λ_max/d times h at most "
+        "1.5), so with the coupling range κ = λ_max/λ_min the slowest mode decays at most at "
+        "about 1.5/(2hκ) and settles (2 %) in at least about 8hκ/1.5 — κ ≈ 122 on Kinova and "
+        "117 on xArm7 give at least 6.5 s and 6.2 s at h = 0.01 s (5 s needs κ ≲ 94, or "
+        "h ≲ 7.7 ms on Kinova); computed torque, which decouples the joints, settles them.")
     return md + [""]
 
 
