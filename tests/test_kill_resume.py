@@ -173,7 +173,9 @@ def test_killed_run_leaves_nothing_or_a_complete_run(tmp_path):
                           cwd=tmp_path, capture_output=True, timeout=120)
     assert done.returncode == 0, done.stderr
     visible = [p for p in (tmp_path / "runs").iterdir() if not p.name.startswith(".")]
-    assert len(visible) == completed + 1
+    # a run killed after its directory was committed (while the process exits) leaves a
+    # complete one too: every run that finished is there, and nothing incomplete is
+    assert completed + 1 <= len(visible) <= 4 + 1
     for p in visible:
         assert_complete_run_dir(p, rows=201)
 
