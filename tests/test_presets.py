@@ -261,14 +261,28 @@ def test_manifest_stores_the_preset_and_the_figures_given():
     given = {"preset": "x", "scenario": "step", "metrics": {"rise_time": [1.0, 2.0, 3.0]}}
     records = {"smc": controller_record(cls, gains, {}, reported=given),
                "stsmc": controller_record(CONTROLLERS["stsmc"], gains, {})}
-    m = build_manifest("run", setup, records)
+    m = build_manifest("run", setup, records, preset=PRESET)
     assert m["robot"]["preset"] == "thesis"
     assert m["controllers"]["smc"]["reported"] == given  # the study's figures, as given
-    assert m["controllers"]["stsmc"]["reported"] == PRESET.reported("stsmc", "step")
+    assert m["controllers"]["stsmc"]["reported"] is None  # none given: none stored
     assert list(m["controllers"]["stsmc"])[-2:] == ["reported", "diverged_at"]
-    bare = build_manifest("run", setup, {"smc": controller_record(cls, gains, {})},
-                          preset=None)
+    bare = build_manifest("run", setup, {"smc": controller_record(cls, gains, {})})
     assert bare["robot"]["preset"] is None and bare["controllers"]["smc"]["reported"] is None
-    sine = build_manifest("run", resolve_scenario(robot, load_scenario("sine")),
-                          {"smc": controller_record(cls, gains, {})})
-    assert sine["controllers"]["smc"]["reported"] is None  # the thesis reports no sine
+
+
+def test_a_run_records_its_presets_figures_for_the_scenario():
+    """The study knows the preset: a thesis step's manifest carries Tables 5.3–5.15 for the
+    laws the thesis reports, a sine none."""
+    from arm3dof import run_experiment
+    from arm3dof.scenarios.scenario import load_scenario
+    from arm3dof.studies.experiment import manifest
+
+    robot = load_robot("arm3dof")
+    step = load_scenario("step").with_options(duration=0.2)
+    m = manifest(run_experiment(robot, step, ["stsmc", "ctc"]))
+    assert m["robot"]["preset"] == "thesis"
+    assert m["controllers"]["stsmc"]["reported"] == PRESET.reported("stsmc", "step")
+    assert m["controllers"]["ctc"]["reported"] is None
+    sine = load_scenario("sine").with_options(duration=0.2)
+    assert manifest(run_experiment(robot, sine, ["stsmc"]))["controllers"]["stsmc"][
+        "reported"] is None  # the thesis reports no sine

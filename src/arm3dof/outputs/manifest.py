@@ -57,7 +57,6 @@ def _sha256(path: Path) -> str:
 
 
 #: "Not given" (None means: no preset / no reported figures).
-_UNSET: Any = object()
 
 
 def _robot(robot: Robot, preset: Preset | None) -> dict[str, Any]:
@@ -76,23 +75,19 @@ def _scenario(setup: ResolvedScenario) -> dict[str, Any]:
 
 def controller_record(cls: type[Controller], gains: Mapping[str, Any],
                       options: Mapping[str, Any], diverged_at: float | None = None, *,
-                      reported: Mapping[str, Any] | None = _UNSET,
+                      reported: Mapping[str, Any] | None = None,
                       backend: str = "", backend_note: str = "") -> dict[str, Any]:
     """A controller's entry: label, where its class comes from, gains, w, options, the
     figures published for the law (``reported``: :meth:`arm3dof.presets.Preset.reported`,
     None if there are none), when its run diverged [s] (None: it did not), and the backend
     that ran it (``"native"`` or ``"numpy"``, with why when it is not what was asked:
     :attr:`arm3dof.simulate.result.SimResult.backend_note`).
-
-    compat: remove the default when call sites switch — without ``reported`` the entry has
-    no such key and :func:`build_manifest` fills it from the robot's preset.
     """
     out: dict[str, Any] = {
         "label": cls.display_name(), "source": cls.source,
         "gains": {k: [float(x) for x in v] for k, v in gains.items()},
         "w": cls.cost_weight, "options": dict(options)}
-    if reported is not _UNSET:
-        out["reported"] = None if reported is None else dict(reported)
+    out["reported"] = None if reported is None else dict(reported)
     out["diverged_at"] = diverged_at
     if backend:
         out["backend"] = {"ran": backend, "note": backend_note}
@@ -117,27 +112,15 @@ def build_manifest(kind: str, setup: ResolvedScenario,
                    controllers: Mapping[str, Mapping[str, Any]], *,
                    options: Mapping[str, Any] | None = None, command: Sequence[str] = (),
                    extra: Mapping[str, Any] | None = None,
-                   preset: Preset | None = _UNSET) -> dict[str, Any]:
-    """The manifest of a run (see the module docstring); ``extra`` adds top-level keys.
-
-    ``preset``: the robot's preset (None: it has none); by default
-    :func:`arm3dof.presets.preset_for` of the robot. compat: remove when call sites switch —
-    a controller entry without ``reported`` takes the preset's figures for the scenario.
-    """
+                   preset: Preset | None = None) -> dict[str, Any]:
+    """The manifest of a run (see the module docstring); ``extra`` adds top-level keys;
+    ``preset``: the robot's preset (:func:`arm3dof.presets.preset_for`; None: it has none),
+    which the study that knows it passes, with each controller's reported figures."""
     from ..version import __version__
 
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    if preset is _UNSET:
-        from ..presets import preset_for
-
-        preset = preset_for(setup.robot)
     records = {k: dict(v) for k, v in controllers.items()}
-    for name, record in records.items():  # compat: remove when call sites switch
-        if "reported" not in record:
-            figures = None if preset is None else preset.reported(name, setup.scenario.name)
-            record["reported"] = figures
-            record["diverged_at"] = record.pop("diverged_at", None)  # the key order as before
     out: dict[str, Any] = {
         "schema": SCHEMA, "kind": kind, "arm3dof": __version__, "command": list(command),
         "robot": _robot(setup.robot, preset), "scenario": _scenario(setup),

@@ -33,6 +33,7 @@ from ..model.mismatch import PlantChange
 from ..outputs.atomic import atomic_write_json, write_csv
 from ..outputs.manifest import build_manifest, controller_record
 from ..outputs.rundir import Staging
+from ..presets import preset_for
 from ..robots.robot import Robot
 from ..scenarios import ResolvedScenario, Scenario, resolve_scenario
 from ..simulate import simulate
@@ -215,14 +216,18 @@ def manifest(exp: Experiment, kind: str = "run",
              command: Sequence[str] = ()) -> dict[str, Any]:
     """Everything needed to rerun ``exp`` and describe it (:mod:`arm3dof.outputs.manifest`)."""
     per = exp.options.get("per_controller", {})
+    preset = preset_for(exp.setup.robot)
     records = {}
     for name, cls in exp.controllers.items():
         res = exp.results[name]
         at = float(res.diverged_at[0]) if res.diverged[0] else None
-        records[name] = controller_record(cls, exp.gains[name], per.get(name, {}), at,
-                                          backend=res.backend, backend_note=res.backend_note)
+        records[name] = controller_record(
+            cls, exp.gains[name], per.get(name, {}), at,
+            reported=None if preset is None else preset.reported(name, exp.setup.scenario.name),
+            backend=res.backend, backend_note=res.backend_note)
     options = {k: v for k, v in exp.options.items() if k != "per_controller"}
-    return build_manifest(kind, exp.setup, records, options=options, command=command)
+    return build_manifest(kind, exp.setup, records, options=options, command=command,
+                          preset=preset)
 
 
 def write_outputs(exp: Experiment, out: Path, kind: str = "run",

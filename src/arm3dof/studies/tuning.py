@@ -3,10 +3,8 @@ directory that ``--resume`` continues and ``report`` reads.
 
 :func:`plan_tuning` checks everything (controller, bounds, swarm, iterations, weight, robust
 plants, the work as a product) before anything is created; :func:`run_tuning` runs the
-swarm with checkpoints (and one on an interruption) and writes ``gains.toml``,
-``history.csv``, ``convergence.png``, ``metrics.json`` (the tuned gains' run, and the
-thesis's gains' beside it where the law has a preset on the thesis arm) and
-``manifest.json``::
+swarm with checkpoints and writes ``gains.toml``, ``history.csv``, ``metrics.json`` (the
+tuned run, and the arm's preset's beside it) and ``manifest.json``::
 
     from arm3dof import load_robot, load_scenario
     from arm3dof.studies.tuning import plan_tuning, run_tuning
@@ -443,8 +441,10 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
             runs[f"{label} · default gains"] = defaults.results[name]
         figures = [p.name for p in write_figure_set(runs, out)]
     res = tuned.results[name]
+    reported = None if preset is None else preset.reported(name, sc.name)
     record = controller_record(plan.cls, result.gains, tuned.options["per_controller"][name],
-                               backend=res.backend, backend_note=res.backend_note)
+                               reported=reported, backend=res.backend,
+                               backend_note=res.backend_note)
     tune_info = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(cfg).items()}
     tune_info.update({"statistic": plan.statistic, "robust_samples": len(plan.plants),
                       "best_cost": result.cost, "iterations_done": result.iterations,
@@ -453,7 +453,7 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
         "tune", plan.setup, {name: record},
         options={"threads": plan.threads, "backend": plan.backend, **{
             k: v for k, v in tuned.options.items() if k == "model"}}, command=command,
-        extra={"tune": tune_info}))
+        extra={"tune": tune_info}, preset=preset))
     files += figures
     violation = None
     if cfg.certified:
