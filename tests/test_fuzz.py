@@ -239,13 +239,19 @@ def test_any_initial_state_gives_a_finite_run_or_a_documented_error(name, q0, v0
        v0=st.lists(st.floats(-1, 1), min_size=3, max_size=3),
        name=st.sampled_from(sorted(CTRLS)))
 def test_initial_states_near_the_thesis_start_stay_finite(dq, v0, name):
-    """Near the thesis's start [5, 1, 1] rad the thesis's gains never diverge.
+    """Near the thesis's start [5, 1, 1] rad the gains a run would get never diverge: the
+    thesis's where the preset has them, else the law's defaults designed at the run's own
+    start and over the step it makes, as every command designs them.
 
     (Not everywhere: near the upright pose, e.g. q = [0, 1.5, 3], M11 of the point-mass arm
     is ~0.006 kg·m², the fixed PID gains make RK4 at h = 0.01 s unstable, and the run ends
-    with Diverged — the documented answer.)
+    with Diverged — the documented answer. Nor with defaults designed for another start:
+    ASTA's defaults for [5, 1, 1] diverge from [5, 1, 0.5]; tests/test_design_path.py.)
     """
-    res = simulate(DYN, CTRLS[name], Step((6.0, 2.0, 3.0)), np.array([5.0, 1.0, 1.0]) + dq,
+    q0 = np.array([5.0, 1.0, 1.0]) + dq
+    ctrl = get_controller(name)(DYN, resolve_gains(name, ARM, q0, None,
+                                                   passes=np.array([[6.0, 2.0, 3.0]])))
+    res = simulate(DYN, ctrl, Step((6.0, 2.0, 3.0)), q0,
                    np.array(v0), duration=0.5, h=0.01, friction=Friction(), backend="numpy")
     assert finite(res.q, res.v, res.u)
 

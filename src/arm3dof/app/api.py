@@ -140,7 +140,8 @@ class AppAPI:
         if req.gains == "defaults":
             from ..controllers.gains import default_gains
 
-            return {cls.name: default_gains(cls, robot, setup.q0, h=setup.scenario.h)}
+            return {cls.name: default_gains(cls, robot, setup.q0, h=setup.scenario.h,
+                                                passes=setup.passes)}
         return {cls.name: req.gains}
 
     # -- presets and slider ranges ----------------------------------------------------------
@@ -153,7 +154,7 @@ class AppAPI:
         robot, setup, cls = self.resolved(req)
         n = robot.nv
         h = setup.scenario.h
-        defaults = default_gains(cls, robot, setup.q0, h=h)
+        defaults = default_gains(cls, robot, setup.q0, h=h, passes=setup.passes)
         presets: dict[str, dict[str, list[float]]] = {}
         preset = preset_for(robot)
         published = None if preset is None else preset.gains(cls.name)
@@ -161,7 +162,7 @@ class AppAPI:
             presets[preset.name] = {g: _per_joint(v, n) for g, v in published.items()}
         presets["defaults"] = {g: _per_joint(v, n) for g, v in defaults.items()}
         presets.update(self.tune_presets(cls, robot))
-        lower, upper = tuning_bounds(cls, robot, setup.q0, h=h)
+        lower, upper = tuning_bounds(cls, robot, setup.q0, h=h, passes=setup.passes)
         per_joint = lower.size != cls.vector_size(n)
         sliders = {}
         i = 0

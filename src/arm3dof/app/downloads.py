@@ -45,7 +45,7 @@ def gains_file(api: AppAPI, body: Any) -> str:
     req = api.request(body)
     robot, setup, cls = api.resolved(req)
     table = resolve_gains(cls, robot, setup.q0, api.gains_spec(req, robot, setup, cls),
-                          h=setup.scenario.h)
+                          h=setup.scenario.h, passes=setup.passes)
     cls(Dynamics(robot), table)  # InvalidGains: a negative, non-finite or missing gain
     return gains_toml(cls, table, f"{cls.display_name()} gains from arm3dof app on "
                                   f"{robot.name}, scenario {setup.scenario.name}")

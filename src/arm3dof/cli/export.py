@@ -38,7 +38,7 @@ def build_controller(args: argparse.Namespace):
     setup = resolve_scenario(robot, sc, None)
     h = setup.scenario.h
     table = resolve_gains(cls, robot, setup.q0, args.gains, h=h,
-                          design=None if model is robot else model)
+                          design=None if model is robot else model, passes=setup.passes)
     ctrl = cls(Dynamics(model), table, **options_for(cls, robot, controller_options(args)))
     return robot, ctrl, h, setup.q0
 

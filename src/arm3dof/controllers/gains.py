@@ -7,7 +7,8 @@ thesis arm) where the preset has them for the law, and otherwise its
 :class:`~arm3dof.controllers.base.Design` (:func:`design_for`): the *effective* inertia of
 each joint at the start configuration, ``d_j = 1 / (M⁻¹(q0))_jj`` [kg·m²] (the inertia the
 joint feels with the others free), the range ``λ_min, λ_max`` of the eigenvalues of
-``diag(d)^½ M⁻¹(q) diag(d)^½`` along the path from the start (:func:`design_path`), the
+``diag(d)^½ M⁻¹(q) diag(d)^½`` along the path from the start and through the positions
+the run's reference passes (:func:`design_path`), the
 control period and the torque limits. With the model feed-forward cancelling gravity and
 Coriolis terms, diagonal gains proportional to ``d`` give every *lone* joint the same
 bandwidth, but the arm's modes respond between ``λ_min`` and ``λ_max`` times as fast: the
@@ -84,13 +85,27 @@ PATH_SAMPLES = 11
 
 
 def design_path(robot: Robot, q0: np.ndarray, target: np.ndarray | None = None,
-                samples: int = PATH_SAMPLES) -> np.ndarray:
-    """The configurations a default design samples, shape (samples, nq): the straight path
-    from ``q0`` to ``target`` (default: ``q0 + PATH_REACH`` on every joint, the direction of
-    the any-arm scenarios), clipped to the joint limits."""
+                samples: int = PATH_SAMPLES, passes: np.ndarray | None = None) -> np.ndarray:
+    """The configurations a default design samples, shape (k, nq), the first ``q0``: the
+    straight path from ``q0`` to ``target`` (default: ``q0 + PATH_REACH`` on every joint, the
+    direction of the any-arm scenarios), then, when the run's reference is given as
+    ``passes`` (k, nq) [rad], the polyline from ``q0`` through its positions, each segment
+    cut into ``samples - 1`` pieces; all clipped to the joint limits.
+
+    The passes widen the sampled range where the reference leaves the default path (a step
+    from ``[5, 0.5, 1]`` to ``[6, 2, 3]`` rad on the 3-DOF arm: defaults designed on the
+    default path alone diverge there), and change nothing where it stays on it."""
     q0 = np.asarray(q0, dtype=float)
     end = q0 + PATH_REACH if target is None else np.asarray(target, dtype=float)
-    path = q0 + np.linspace(0.0, 1.0, samples)[:, None] * (end - q0)
+    frac = np.linspace(0.0, 1.0, samples)[:, None]
+    path = q0 + frac * (end - q0)
+    if passes is not None:
+        pts = np.vstack([q0[None, :], np.asarray(passes, dtype=float).reshape(-1, q0.size)])
+        keep = np.concatenate([[True], np.any(pts[1:] != pts[:-1], axis=1)])
+        pts = pts[keep]
+        if len(pts) > 1:
+            legs = pts[:-1, None, :] + frac[None, 1:, :] * (pts[1:] - pts[:-1])[:, None, :]
+            path = np.vstack([path, legs.reshape(-1, q0.size)])
     lo, hi = robot.lower, robot.upper
     bounded = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
     return np.where(bounded, np.clip(path, lo, hi), path)
@@ -98,15 +113,17 @@ def design_path(robot: Robot, q0: np.ndarray, target: np.ndarray | None = None,
 
 def design_for(robot: Robot, q0: np.ndarray, h: float = 0.01,
                torque_limit: np.ndarray | None = None, wn: float = 10.0,
-               target: np.ndarray | None = None) -> Design:
+               target: np.ndarray | None = None, passes: np.ndarray | None = None) -> Design:
     """The :class:`Design` default gains of ``robot`` are derived from.
 
     The scale is the effective inertia at ``q0``; the coupling range ``λ_min, λ_max`` and the
     largest locked inertia come from the mass matrix along :func:`design_path` (``q0`` to
-    ``target``); the torque limits default to the URDF's positive ``effort`` values.
+    ``target``, and through the reference's ``passes`` [rad], (k, nq)); the torque limits
+    default to the URDF's positive ``effort`` values.
     """
     q0 = np.asarray(q0, dtype=float)
-    minv = np.linalg.inv(Dynamics(robot).mass_matrix(design_path(robot, q0, target)))
+    minv = np.linalg.inv(Dynamics(robot).mass_matrix(
+        design_path(robot, q0, target, passes=passes)))
     d = 1.0 / np.diag(minv[0])
     root = np.sqrt(d)
     lam = np.linalg.eigvalsh(root[None, :, None] * minv * root[None, None, :])
@@ -126,12 +143,14 @@ def _as_lists(gains: Mapping[str, Any]) -> dict[str, list[float]]:
 
 
 def default_gains(controller: str | type[Controller], robot: Robot, q0: np.ndarray,
-                  wn: float = 10.0, h: float = 0.01) -> dict[str, list[float]]:
-    """Per-joint default gains of ``controller`` for ``robot`` at ``q0`` (module docstring)."""
+                  wn: float = 10.0, h: float = 0.01,
+                  passes: np.ndarray | None = None) -> dict[str, list[float]]:
+    """Per-joint default gains of ``controller`` for ``robot`` at ``q0`` (module docstring),
+    designed over the reference's ``passes`` [rad], (k, nq), too (:func:`design_path`)."""
     cls = _cls(controller)
     if not cls.gain_names:
         return {}
-    design = design_for(robot, q0, h=h, wn=wn)
+    design = design_for(robot, q0, h=h, wn=wn, passes=passes)
     try:
         gains = cls.default_gains(design)
     except Arm3dofError:
@@ -165,12 +184,14 @@ def default_caveat(controller: str | type[Controller], design: Design) -> str | 
 
 def tuning_bounds(controller: str | type[Controller], robot: Robot,
                   q0: np.ndarray | None = None, per_joint: bool | None = None,
-                  h: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+                  h: float = 0.01,
+                  passes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """PSO bounds (lower, upper) of ``controller``'s gain vector on ``robot``.
 
     The arm's preset's (:meth:`arm3dof.presets.Preset.bounds`) with the preset's vector
     layout; otherwise ``bound_factors ×`` the default gains at ``q0`` (default: the neutral
-    pose). ``per_joint`` (default: on any arm without a preset) gives every joint its own
+    pose) and over the reference's ``passes``. ``per_joint`` (default: on any arm without a
+    preset) gives every joint its own
     gains.
     """
     cls = _cls(controller)
@@ -183,7 +204,7 @@ def tuning_bounds(controller: str | type[Controller], robot: Robot,
     if bounds is not None:
         lower, upper = (np.asarray(b, dtype=float) for b in bounds)
         return lower, upper
-    return cls.default_bounds(design_for(robot, q0, h=h), per_joint)
+    return cls.default_bounds(design_for(robot, q0, h=h, passes=passes), per_joint)
 
 
 def _cls(controller: str | type[Controller]) -> type[Controller]:
@@ -302,6 +323,7 @@ def resolve_gains(
     h: float = 0.01,
     *,
     design: Robot | None = None,
+    passes: np.ndarray | None = None,
 ) -> dict[str, list[float]]:
     """The gains ``controller`` uses on ``robot``, as name -> list of numbers.
 
@@ -315,6 +337,9 @@ def resolve_gains(
         design: the robot default gains are designed on (the controllers' model, e.g. an
             identified URDF, ``--model``); presets and files are still chosen for
             ``robot``. Default: ``robot``.
+        passes: the positions the run's reference passes [rad], (k, nq)
+            (:attr:`arm3dof.scenarios.ResolvedScenario.passes`): defaults are designed
+            over them too.
 
     Raises:
         ConfigError: no gains for this controller, or a preset's gains on another arm.
@@ -326,7 +351,8 @@ def resolve_gains(
         preset = preset_for(robot)
         table = None if preset is None else preset.gains(cls.name)
         if table is None:
-            table = default_gains(cls, robot if design is None else design, q0, h=h)
+            table = default_gains(cls, robot if design is None else design, q0, h=h,
+                                  passes=passes)
     if not isinstance(table, Mapping):
         raise InvalidGains(f"{cls.name}: the gains must be a table of name = value(s)")
     return {str(g): _numbers(cls.name, str(g), v) for g, v in table.items()}

@@ -30,7 +30,10 @@ from ..simulate.references import Ramp, Setpoints, Sine
 from ..simulate.sensor import Sensor
 from .scenario import Scenario
 
-__all__ = ["ResolvedScenario", "resolve_scenario"]
+__all__ = ["PASS_SAMPLES", "ResolvedScenario", "resolve_scenario"]
+
+#: How many times over a run :attr:`ResolvedScenario.passes` samples the reference.
+PASS_SAMPLES = 51
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,14 @@ class ResolvedScenario:
     def q0(self) -> np.ndarray:
         """Initial positions [rad], (n,)."""
         return np.array(self.scenario.q0)
+
+    @property
+    def passes(self) -> np.ndarray:
+        """The positions the reference passes during the run [rad], (PASS_SAMPLES, n): its
+        samples at evenly spaced times from 0 to the duration, which default gains are
+        designed over (:func:`arm3dof.controllers.gains.design_path`)."""
+        t = np.linspace(0.0, float(self.scenario.duration), PASS_SAMPLES)
+        return np.asarray(self.scenario.reference.sample(t)[0], dtype=float)
 
     @property
     def v0(self) -> np.ndarray:

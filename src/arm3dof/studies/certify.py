@@ -309,7 +309,8 @@ def plan_certificate(
     ctrl_model = controller_model(robot, model)
     setup = resolve_scenario(robot, scenario)
     sc = setup.scenario
-    table = resolve_gains(controller, robot, setup.q0, gains, h=sc.h, design=ctrl_model)
+    table = resolve_gains(controller, robot, setup.q0, gains, h=sc.h, design=ctrl_model,
+                          passes=setup.passes)
     opts = options_for(controller, robot, dict(options or {}))
     controller(Dynamics(ctrl_model), table, **opts)  # refuse bad gains or options now
     draws = list(plants) if plants is not None else [

@@ -162,7 +162,7 @@ def run_experiment(
         name = cls.name
         # a law without gains (open loop) takes none from any gain source
         table = resolve_gains(cls, robot, setup.q0, gains if cls.gain_names else None,
-                              h=sc.h, design=ctrl_robot)
+                              h=sc.h, design=ctrl_robot, passes=setup.passes)
         opts[name] = options_for(cls, robot, given)
         ctrl = cls(dyn, table, **opts[name])
         plugin_probe(ctrl, setup.q0, setup.v0, sc.h)  # a user's law: one clear line

@@ -148,7 +148,8 @@ class TuningRun:
 def _bounds(spec: Any, cls: type[Controller], setup: ResolvedScenario,
             per_joint: bool) -> tuple[np.ndarray, np.ndarray]:
     if spec is None:
-        return tuning_bounds(cls, setup.robot, setup.q0, per_joint, h=setup.scenario.h)
+        return tuning_bounds(cls, setup.robot, setup.q0, per_joint, h=setup.scenario.h,
+                            passes=setup.passes)
     if isinstance(spec, str | Path):
         table = read_toml(Path(spec))
         try:
@@ -475,8 +476,9 @@ def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
     same)."""
     setup = plan.setup
     try:
+        # defaults designed on the model
         gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h,
-                              design=plan.model)  # defaults designed on the model
+                              design=plan.model, passes=setup.passes)
         return objective.cost_of(gains)
     except Arm3dofError as exc:
         log.warning("no default-gains J to compare with: %s", exc)

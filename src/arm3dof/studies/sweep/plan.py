@@ -220,7 +220,8 @@ def plan_sweep(
         "controllers": names,
         "sources": [c.source for c in classes],
         "plugins": plugin_digests(classes),
-        "gains": {c.name: resolve_gains(c, robot, setup.q0, gains, h=sc.h, design=ctrl_model)
+        "gains": {c.name: resolve_gains(c, robot, setup.q0, gains, h=sc.h, design=ctrl_model,
+                                        passes=setup.passes)
                   for c in classes},
         "options": {c.name: options_for(c, robot, controller_options or {}) for c in classes},
         "w": {c.name: c.cost_weight for c in classes},
