@@ -58,6 +58,7 @@ from arm3dof.controllers.gains import design_for, design_path
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.outputs import atomic_write_text
 from arm3dof.presets import get_preset
+from arm3dof.scenarios import resolve_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "controllers.md"
@@ -402,8 +403,10 @@ def section_any_arm(study: Study) -> list[str]:
     md.append(table(["arm", *(label(n) for n in CTRLS)], rows))
     missing = [(a, n) for (a, n), v in study.any_arm.items() if not v[0]]
     md.append(
-        "\nThe defaults come from the mass matrix along the path, the control period and "
-        "the torque limits (`Design`, `design_for`): a diagonal law's modes respond "
+        "\nThe defaults come from the mass matrix along the path (0.3 rad from the start on "
+        "every joint, then through the positions the scenario's reference passes, so that a "
+        "step, ramp or sine that goes further is designed for where it goes), the control "
+        "period and the torque limits (`Design`, `design_for`): a diagonal law's modes respond "
         "between λ_min and λ_max times as fast as a lone joint of the scaled inertia "
         "(the eigenvalues of diag(d)^½ M⁻¹ diag(d)^½ along the path); the fastest must stay "
         "stable at h (λ_max b h ≤ 1.5) and the slowest must be fast enough, so the slowest "
@@ -411,8 +414,8 @@ def section_any_arm(study: Study) -> list[str]:
     rows = []
     for arm in arms():
         robot = load_arm(arm)
-        q0 = np.array(load_scenario("step").for_robot(robot).q0)
-        d = design_for(robot, q0)
+        setup = resolve_scenario(robot, load_scenario("step"))
+        d = design_for(robot, setup.q0, passes=setup.passes)
         rows.append([arm, f(d.lam_min, 3), f(d.lam_max, 2), f(d.lam_max / d.lam_min, 0),
                      f(d.slowest_rate(), 2)])
     md.append(table(["arm", "λ_min", "λ_max", "κ", "linear laws' slowest rate [1/s]"], rows))
@@ -422,8 +425,9 @@ def section_any_arm(study: Study) -> list[str]:
     words = []
     for a, n in missing:
         robot = load_arm(a)
-        q0 = np.array(load_scenario("step").for_robot(robot).q0)
-        minv = np.linalg.inv(Dynamics(robot).mass_matrix(design_path(robot, q0)))[0]
+        setup = resolve_scenario(robot, load_scenario("step"))
+        path = design_path(robot, setup.q0, passes=setup.passes)
+        minv = np.linalg.inv(Dynamics(robot).mass_matrix(path))[0]
         root = np.sqrt(1.0 / np.diag(minv))
         _, vecs = np.linalg.eigh(root[:, None] * minv * root[None, :])
         slow = np.flatnonzero(np.abs(vecs[:, 0]) > 0.3) + 1
