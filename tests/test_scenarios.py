@@ -394,3 +394,16 @@ def test_unknown_any_arm_key_is_named_when_loaded(tmp_path):
     text = FULL_TOML + "\n[any_arm]\noffest = 0.5\n"
     with pytest.raises(ConfigError, match="'offest'"):
         load_scenario(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5", "double_pendulum"])
+def test_an_excitation_for_another_joint_count_says_how_to_make_one(robot):
+    """The shipped excitation has Fourier coefficients for the 3-DOF arm's joints: on an arm
+    with another joint count the refusal names the scenario and the command that writes one
+    (it used to say ``any_arm.start has 3 values``, a key the user never wrote)."""
+    arm = load_robot(robot)
+    with pytest.raises(ConfigError) as info:
+        load_scenario("excite").for_robot(arm)
+    msg = str(info.value)
+    assert "'excite'" in msg and f"arm3dof excite --robot {robot}" in msg
+    assert f"has {arm.nv}" in msg and "\n" not in msg

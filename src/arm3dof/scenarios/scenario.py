@@ -174,6 +174,11 @@ class Scenario:
         if preset is not None:
             raise ConfigError(f"scenario {self.name!r} is for {self.n} joints; the "
                               f"{preset.label}'s arm {robot.name!r} has {robot.nv}")
+        fourier = self.data.get("reference", {}).get("kind") == "fourier"
+        if fourier and robot.nv != self.n:  # its coefficients are per joint
+            raise ConfigError(f"scenario {self.name!r} is an excitation written for {self.n} "
+                              f"joints; {robot.name} has {robot.nv}: write one for it with "
+                              f"`arm3dof excite --robot {robot.name}`")
         table = _keys(self.data.get("any_arm", {}), _ANY_ARM, "[any_arm]")
         n = robot.nv
         start, start_label = _start_configuration(robot, table.get("start", "auto"))
