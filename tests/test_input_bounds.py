@@ -40,6 +40,14 @@ BOUNDS = [
      "a chunk of 9000 samples is 9000 plant models in one batch; at most 2000"),
     ("sweep step --out out --workers 1000000000", 3,
      "1000000000 worker processes are too many; at most 64"),
+    # every draw of a sweep must be a plant change that is accepted (a 1e300 mass scale
+    # was refused only by the first chunk, after the directory was made)
+    ("sweep step --out out --samples 2 --mass-range 1e-300,1e300", 3,
+     "mass_scale range must lie within [1e-06, 1e+06], got (1e-300, 1e+300)"),
+    ("sweep step --out out --samples 2 --friction-range 1,1e7", 3,
+     "friction_scale range must lie within [0, 1e+06], got (1, 1e+07)"),
+    ("sweep step --out out --samples 2 --payload-max 1e7", 3,
+     "payload_max must be <= 1e+06 kg"),
     ("check --states 1000000000", 3, "--states must be between 1 and 1000000"),
     ("check --states 1000000 --robot panda", 3,
      "4.9e+07 mass-matrix entries; at most 2e+07 (at most 408163 states on this arm)"),

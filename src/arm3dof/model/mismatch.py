@@ -44,6 +44,7 @@ from .perturbations import Friction
 
 __all__ = [
     "ENGINES",
+    "LIMITS",
     "PLANT_KEYS",
     "PlantChange",
     "parse_plant_table",
@@ -56,6 +57,8 @@ PLANT_KEYS = ("payload", "payload_inertia", "mass_scale", "friction_scale", "eng
               *MUJOCO_KEYS)
 #: The plant's physics engines: the package's own Pinocchio plant, or MuJoCo.
 ENGINES = ("pinocchio", "mujoco")
+#: The closed ranges a plant change accepts: payload [kg], mass and friction scales.
+LIMITS = {"payload": (0.0, 1e6), "mass_scale": (1e-6, 1e6), "friction_scale": (0.0, 1e6)}
 
 
 def _finite(x: Any, what: str) -> float:
@@ -153,14 +156,13 @@ class PlantChange:
         for k in given:  # normalised (per-joint values as tuples), still hashable
             object.__setattr__(self, k, getattr(opts, k))
         payload = _finite(self.payload, "payload [kg]")
-        if not 0 <= payload <= 1e6:
-            raise ConfigError(f"payload must be in [0, 1e6] kg, got {payload}")
         scale = _finite(self.mass_scale, "mass_scale")
-        if not 1e-6 <= scale <= 1e6:
-            raise ConfigError(f"mass_scale must be in [1e-6, 1e6], got {scale}")
         fscale = _finite(self.friction_scale, "friction_scale")
-        if not 0 <= fscale <= 1e6:
-            raise ConfigError(f"friction_scale must be in [0, 1e6], got {fscale}")
+        for key, value, unit in (("payload", payload, " kg"), ("mass_scale", scale, ""),
+                                 ("friction_scale", fscale, "")):
+            lo, hi = LIMITS[key]
+            if not lo <= value <= hi:
+                raise ConfigError(f"{key} must be in [{lo:g}, {hi:g}]{unit}, got {value}")
         object.__setattr__(self, "payload", payload)
         object.__setattr__(self, "mass_scale", scale)
         object.__setattr__(self, "friction_scale", fscale)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ...exceptions import ConfigError
-from ...model.mismatch import PlantChange
+from ...model.mismatch import LIMITS, PlantChange
 
 __all__ = ["Distributions", "Sample", "draw_sample", "draw_samples"]
 
@@ -34,6 +34,8 @@ class Distributions:
         if isinstance(p, bool) or not isinstance(p, int | float) or not (
                 math.isfinite(p) and p >= 0):
             raise ConfigError(f"payload_max must be a finite number >= 0 kg, got {p!r}")
+        if p > LIMITS["payload"][1]:  # every draw must be a plant change that is accepted
+            raise ConfigError(f"payload_max must be <= {LIMITS['payload'][1]:g} kg, got {p!r}")
         object.__setattr__(self, "payload_max", float(p))
         for name, low_ok in (("mass_scale", "> 0"), ("friction_scale", "> 0")):
             value = getattr(self, name)
@@ -44,6 +46,10 @@ class Distributions:
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
                 raise ConfigError(f"{name} range must have 0 < low <= high ({low_ok}), "
                                   f"got ({lo}, {hi})")
+            least, most = LIMITS[name]
+            if lo < least or hi > most:
+                raise ConfigError(f"{name} range must lie within [{least:g}, {most:g}], "
+                                  f"got ({lo:g}, {hi:g})")
             object.__setattr__(self, name, (lo, hi))
 
     def as_dict(self) -> dict[str, Any]:
