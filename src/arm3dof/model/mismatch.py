@@ -158,11 +158,11 @@ class PlantChange:
         payload = _finite(self.payload, "payload [kg]")
         scale = _finite(self.mass_scale, "mass_scale")
         fscale = _finite(self.friction_scale, "friction_scale")
-        for key, value, unit in (("payload", payload, " kg"), ("mass_scale", scale, ""),
-                                 ("friction_scale", fscale, "")):
+        for key, x, unit in (("payload", payload, " kg"), ("mass_scale", scale, ""),
+                             ("friction_scale", fscale, "")):
             lo, hi = LIMITS[key]
-            if not lo <= value <= hi:
-                raise ConfigError(f"{key} must be in [{lo:g}, {hi:g}]{unit}, got {value}")
+            if not lo <= x <= hi:
+                raise ConfigError(f"{key} must be in [{lo:g}, {hi:g}]{unit}, got {x}")
         object.__setattr__(self, "payload", payload)
         object.__setattr__(self, "mass_scale", scale)
         object.__setattr__(self, "friction_scale", fscale)
