@@ -37,6 +37,7 @@ __all__ = [
     "peak_torque",
     "run_metrics",
     "saturated_time",
+    "settling_overshoot_batch",
     "step_info",
     "step_info_batch",
 ]
@@ -259,6 +260,61 @@ def step_info_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | float,
     return StepInfoBatch(*fields)
 
 
+def settling_overshoot_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | float,
+                             settle_band: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+    """The settling time [s] and overshoot [%] of every row of ``y``, each (B,): the
+    ``settling_time`` and ``overshoot`` of :func:`step_info_batch` to the bit, in a third
+    of its passes over ``y`` (what a sweep keeps of each run).
+
+    The overshoot is taken from each row's maximum or minimum (``max(s·(y − y0)) =
+    s·(max y − y0)`` for a step up, ``−(min y − y0)`` for a step down, exactly: rounding
+    is monotone), a non-finite row is found from them (NaN and ±inf reach the maximum or
+    the minimum), and the settling time from the last sample outside the band, as there.
+
+    Args:
+        t: sample times [s], shape (T,).
+        y: the responses, shape (B, T) [rad]; each starts at ``y[:, 0]``.
+        target: each response's final value ``yf``, shape (B,) or a scalar [rad].
+        settle_band: settling band as a fraction of the step size.
+
+    Raises:
+        ValueError: ``t`` is empty or ``y`` is not (B, T).
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if t.ndim != 1 or t.size == 0 or y.ndim != 2 or y.shape[1] != t.size:
+        raise ValueError(f"t must be (T,) with T > 0 and y (B, T), got shapes {t.shape} "
+                         f"and {y.shape}")
+    B = y.shape[0]
+    target = np.broadcast_to(np.asarray(target, dtype=float), (B,))
+    rows = np.arange(B)
+    last = t.size - 1
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        y0 = y[:, 0]
+        ymax, ymin = y.max(axis=1), y.min(axis=1)
+        finite = np.isfinite(ymax) & np.isfinite(ymin)
+        delta = target - y0
+        flat = delta == 0.0
+        size = np.abs(delta)
+        err = np.abs(y - target[:, None])
+        band = settle_band * size
+        out = err > band[:, None]
+        back = out[:, ::-1].argmax(axis=1)
+        i = np.minimum(last - back, max(last - 1, 0))
+        any_out = out[rows, last - back]
+        nxt = np.minimum(i + 1, last)
+        e0, e1 = err[rows, i], err[rows, nxt]
+        frac = np.where(e0 != e1, (e0 - band) / (e0 - e1), 0.0)
+        settle = np.where(~any_out, t[0],
+                          np.where(back == 0, np.nan, t[i] + frac * (t[nxt] - t[i])))
+        zmax = np.where(delta > 0, ymax - y0, -(ymin - y0))
+        over = 100.0 * (zmax - size) / size
+        over = np.where(over > 0.0, over, 0.0)
+    zero = np.zeros(B)
+    settle = np.where(flat, zero, settle)
+    over = np.where(flat, zero, over)
+    return np.where(finite, settle, np.nan), np.where(finite, over, np.nan)
+
+
 def _shift(info: StepInfo, t0: float) -> StepInfo:
     """Step figures of a segment starting at ``t0``: times stay relative to the segment,
     except the peak time, which is absolute."""
@@ -276,13 +332,27 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.cumsum(terms, axis=1)[:, -1]
 
 
+def _abs_sum(x: np.ndarray, ref: np.ndarray | None = None) -> np.ndarray:
+    """``np.abs(x - ref).sum(axis=-1)`` (``ref`` None: ``np.abs(x).sum(axis=-1)``) with the
+    same bits, x (..., n): fewer than 8 joints are added left to right, as NumPy adds them,
+    but joint by joint (a few times faster on (B, T, n) than NumPy's loop per row and its
+    broadcast subtraction); 8 or more go to NumPy (its pairwise sum)."""
+    n = x.shape[-1]
+    if n == 0 or n >= 8:
+        return np.asarray(np.abs(x if ref is None else x - ref).sum(axis=-1))
+    acc = np.abs(x[..., 0] if ref is None else x[..., 0] - ref[..., 0])
+    for j in range(1, n):
+        acc += np.abs(x[..., j] if ref is None else x[..., j] - ref[..., j])
+    return acc
+
+
 def cost_j(res: SimResult, w: float = 0.05) -> np.ndarray:
     """The PSO cost J of (4.25) for every run of the batch, shape (B,); inf if diverged.
 
     ``J = ∫ (Σj |ej| + w Σj |uj − uj(T)|) dt`` (trapezoid over the samples). ``uj(T)`` is
     the torque at the final sample.
     """
-    integrand = np.abs(res.e).sum(axis=2) + w * np.abs(res.u - res.u[:, -1:, :]).sum(axis=2)
+    integrand = _abs_sum(res.e) + w * _abs_sum(res.u, res.u[:, -1:, :])
     j = _trapz(integrand, res.t)
     return np.where(np.isfinite(j) & ~res.diverged, j, np.inf)
 

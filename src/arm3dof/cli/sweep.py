@@ -119,6 +119,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``arm3dof sweep``; 0 on success, 130 when interrupted (chunks kept)."""
     executor = "dask" if args.dask else "processes" if args.workers else "inprocess"
+    sweep_study.keep_freed_memory()  # a command's process: no page faults between chunks
     if args.trust_plugins and args.resume is None:
         raise ConfigError("--trust-plugins goes with --resume DIR (a new sweep runs the "
                           "plug-ins --controllers names)")

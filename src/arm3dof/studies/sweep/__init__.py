@@ -89,6 +89,7 @@ only five float64 metric columns and two flags per controller and sample (42 byt
 
 from .chunk import run_chunk
 from .draws import Distributions, Sample, draw_sample, draw_samples
+from .executors import keep_freed_memory
 from .files import COLUMNS, read_samples
 from .plan import SweepPlan, plan_sweep
 from .resume import plan_from_directory, resume_sweep, stored_config
@@ -103,6 +104,7 @@ __all__ = [
     "draw_sample",
     "draw_samples",
     "execute_sweep",
+    "keep_freed_memory",
     "plan_from_directory",
     "plan_sweep",
     "read_samples",

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ...analysis.metrics import cost_j, iae, last_step_start, step_info_batch
+from ...analysis.metrics import cost_j, iae, last_step_start, settling_overshoot_batch
 from ...controllers import get_controller
 from ...exceptions import ConfigError
 from ...model.batch import PlantBatch
@@ -127,17 +127,20 @@ def _first_max(x: np.ndarray) -> np.ndarray:
 
 def _step_figures(res, k0: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Each run's latest joint settling time (NaN if a joint did not settle) and largest
-    joint overshoot, shape (B,), from :func:`~arm3dof.analysis.metrics.step_info_batch` over all
-    runs and joints at once; NaN without a step."""
+    joint overshoot, shape (B,), from
+    :func:`~arm3dof.analysis.metrics.settling_overshoot_batch` (the figures of
+    :func:`~arm3dof.analysis.metrics.step_info_batch`, to the bit) over all runs and joints
+    at once; NaN without a step."""
     B, n = res.q.shape[0], res.q.shape[2]
     if k0 is None:
         return np.full(B, np.nan), np.full(B, np.nan)
     t = res.t[k0:] - res.t[k0]
     y = np.moveaxis(res.q[:, k0:, :], 2, 1).reshape(B * n, t.size)
-    info = step_info_batch(t, y, np.tile(np.asarray(res.q_ref[-1], dtype=float), B))
-    times = info.settling_time.reshape(B, n)
+    times, overs = settling_overshoot_batch(
+        t, y, np.tile(np.asarray(res.q_ref[-1], dtype=float), B))
+    times = times.reshape(B, n)
     settle = np.where(np.isnan(times).any(axis=1), np.nan, _first_max(times))
-    return settle, _first_max(info.overshoot.reshape(B, n))
+    return settle, _first_max(overs.reshape(B, n))
 
 
 def _metric_rows(res, name: str, samples: Sequence[Sample], w: float) -> list[list[Any]]:
@@ -148,18 +151,22 @@ def _metric_rows(res, name: str, samples: Sequence[Sample], w: float) -> list[li
         peaks = np.nanmax(np.abs(res.u), axis=(1, 2))
         finals = np.abs(res.e[:, -1, :]).max(axis=1)
     settles, overs = _step_figures(res, k0)
+    # Python floats and bools, as float() and bool() of each element give them
+    diverged_l = np.asarray(res.diverged, dtype=bool).tolist()
+    settles_l, overs_l = settles.tolist(), overs.tolist()
+    figures = zip(finals.tolist(), iaes.tolist(), costs.tolist(), peaks.tolist(), strict=True)
     rows = []
-    for b, s in enumerate(samples):
-        diverged = bool(res.diverged[b])
+    for b, (s, (final, iae_b, cost, peak)) in enumerate(zip(samples, figures, strict=True)):
+        diverged = diverged_l[b]
         settle = over = float("nan")
         if k0 is not None and not diverged:
-            settle, over = float(settles[b]), float(overs[b])
+            settle, over = settles_l[b], overs_l[b]
         settled = not math.isnan(settle)
         failed = diverged or (k0 is not None and not settled)
         c = s.change
         rows.append([s.index, name, c.payload, c.mass_scale, c.friction_scale, s.noise_seed,
                      int(diverged), int(settled), int(failed), settle, over,
-                     float(finals[b]), float(iaes[b]), float(costs[b]), float(peaks[b])])
+                     final, iae_b, cost, peak])
     return rows
 
 

@@ -16,8 +16,8 @@ from ...exceptions import ConfigError
 from . import chunk as _chunk
 from .chunk import run_chunk
 
-__all__ = ["EXECUTORS", "Results", "checked_chunk", "run_dask", "run_inprocess",
-           "run_processes"]
+__all__ = ["EXECUTORS", "Results", "checked_chunk", "keep_freed_memory", "run_dask",
+           "run_inprocess", "run_processes"]
 
 EXECUTORS = ("inprocess", "processes", "dask")
 Results = Generator[tuple[int, list[list[Any]]], None, None]
@@ -68,9 +68,36 @@ def run_inprocess(tasks: Iterator[dict[str, Any]]) -> Results:
         yield task["chunk"], checked_chunk(task)
 
 
+def keep_freed_memory() -> bool:
+    """Let this process keep the memory it frees for its next arrays (glibc only; True if
+    it took effect).
+
+    Each chunk allocates tens of arrays of ~1.5 MB (the records of 64 runs, their metrics'
+    temporaries) and frees them. glibc gives such blocks back to the kernel (``mmap``, or
+    trimming the heap's top) and the next array then faults each of its pages in afresh: on
+    a virtual machine that is a few microseconds a page, about a tenth of a sweep's time. Keeping
+    blocks up to 32 MB on the heap and the heap untrimmed up to 256 MB removes those faults;
+    the process's memory stays at its peak instead of falling between chunks. What the sweep
+    computes does not change.
+    """
+    import ctypes
+    import platform
+
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+    return bool(mallopt(m_mmap_threshold, 32 << 20)) & bool(mallopt(m_trim_threshold, 256 << 20))
+
+
 def _ignore_sigint() -> None:
-    """A worker's initializer: Ctrl-C is the parent's to handle (it stops the workers)."""
+    """A worker's initializer: Ctrl-C is the parent's to handle (it stops the workers); the
+    worker keeps its freed memory (:func:`keep_freed_memory`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    keep_freed_memory()
 
 
 @contextlib.contextmanager
