@@ -111,3 +111,38 @@ def test_sweep_step_figures_equal_the_per_run_functions():
         assert _same(float(settle[b]), want_settle) and _same(float(over[b]), want_over), b
     s2, o2 = _step_figures(res, None)
     assert np.isnan(s2).all() and np.isnan(o2).all()
+
+
+@pytest.mark.parametrize(("T", "seed"), [(1001, 0), (57, 1), (2, 2), (1, 3)])
+def test_settling_and_overshoot_equal_step_info_batch_bit_for_bit(T: int, seed: int):
+    from arm3dof.analysis.metrics import settling_overshoot_batch
+
+    t, y, targets = _responses(np.random.default_rng(seed), T)
+    want = step_info_batch(t, y, targets)
+    settle, over = settling_overshoot_batch(t, y, targets)
+    for b in range(y.shape[0]):
+        assert _same(float(settle[b]), float(want.settling_time[b])), b
+        assert _same(float(over[b]), float(want.overshoot[b])), b
+    with pytest.raises(ValueError):
+        settling_overshoot_batch(t, y[:, :0], targets)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 7, 8, 9])
+def test_cost_and_iae_equal_numpys_sums_bit_for_bit(n: int):
+    """cost_j adds its joints joint by joint: the bits of NumPy's ``sum(axis=2)``."""
+    from types import SimpleNamespace
+
+    from arm3dof.analysis.metrics import _trapz, cost_j, iae
+
+    rng = np.random.default_rng(n)
+    B, T = 16, 301
+    scale = 10.0 ** rng.integers(-6, 4, (B, T, n))
+    res = SimpleNamespace(t=np.linspace(0.0, 3.0, T), e=rng.normal(size=(B, T, n)) * scale,
+                          u=rng.normal(size=(B, T, n)) * 50.0, diverged=np.zeros(B, bool))
+    res.e[3, 100:] = np.nan
+    for w in (0.05, 0.3):
+        want = _trapz(np.abs(res.e).sum(axis=2)
+                      + w * np.abs(res.u - res.u[:, -1:, :]).sum(axis=2), res.t)
+        want = np.where(np.isfinite(want), want, np.inf)
+        assert cost_j(res, w).tobytes() == want.tobytes()
+    assert iae(res).tobytes() == _trapz(np.abs(res.e), res.t).tobytes()

@@ -1,6 +1,6 @@
 """The figures' zoom on the transient, the inset with the whole run, and the marks: disturbance
-windows, the 2 % band, torque limits and peaks, line styles; the sweep's box plots with few
-points. Synthetic results from test_plots.make_result."""
+windows, the 2 % band, torque limits and peaks, line styles (the sweep's box plots, drawn
+without matplotlib: test_sweep_boxplot.py). Synthetic results from test_plots.make_result."""
 
 from __future__ import annotations
 
@@ -239,27 +239,3 @@ def test_seven_joint_overview_stays_legible():
                   if t.get_text() and t.get_visible()]
         for a, b in zip(labels, labels[1:], strict=False):
             assert a.x1 <= b.x0 + 1.0  # time tick labels do not overlap
-
-
-# ----------------------------------------------------------------------------- sweep
-
-
-def test_sweep_boxplots_with_one_point_are_not_empty(tmp_path: Path, monkeypatch):
-    import arm3dof.viz.plots as vp
-    from arm3dof.studies.sweep.summary import BOX_METRICS, boxplots
-
-    figs = []
-    real = vp.save_figure
-    monkeypatch.setattr(vp, "save_figure", lambda fig, path: (figs.append(fig),
-                                                              real(fig, path))[1])
-    one = {k: np.array([0.5]) for k in BOX_METRICS} | {"failed": np.array([False])}
-    none = {k: np.array([np.nan]) for k in BOX_METRICS} | {"failed": np.array([True])}
-    many = {k: np.linspace(0.1, 1.0, 9) for k in BOX_METRICS} | {"failed": np.zeros(9, bool)}
-    assert boxplots({"a": one, "b": none, "c": many}, tmp_path / "box.png", "few").is_file()
-    (fig,) = figs
-    for ax in fig.axes:
-        points = [c for c in ax.collections if isinstance(c, PathCollection)]
-        assert len(points) == 1 and list(points[0].get_offsets()[0]) == pytest.approx([1.0, 0.5])
-        texts = {t.get_text() for t in ax.texts}
-        assert "0.5" in texts and "no value" in texts
-        assert len([p for p in ax.patches if p.get_facecolor()[3] > 0]) >= 1  # c's box

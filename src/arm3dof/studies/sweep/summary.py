@@ -57,53 +57,20 @@ def summarise(columns: Mapping[str, Mapping[str, np.ndarray]], samples: int,
 
 def boxplots(columns: Mapping[str, Mapping[str, np.ndarray]], path: Path,
               title: str) -> Path:
-    from ...viz.plots import controller_color, save_figure
-    from ...viz.plots.drawing import _new_figure
-    from ...viz.plots.layout import fit_grid
+    """Write ``boxplots.png`` (atomically) at ``path``: a panel per metric of
+    :data:`BOX_METRICS`, a box per controller (quartiles, median, whiskers at 1.5 IQR, the
+    values beyond as points), drawn by :mod:`.boxplot` without matplotlib."""
+    from ...outputs import atomic_write_bytes
+    from ...viz.colors import controller_color
+    from .boxplot import draw_png, panels
 
-    # a fixed layout, measured once (constrained layout costs more than the drawing)
-    fig = _new_figure(3.2 * len(BOX_METRICS), 3.9, fixed=True)
-    axes = fig.subplots(1, len(BOX_METRICS))
     names = list(columns)
-    for ax, (key, log_axis) in zip(axes, BOX_METRICS.items(), strict=True):
-        label = SUMMARY_METRICS[key]
-        data = []
-        for name in names:
-            x = columns[name][key]
-            data.append(x[np.isfinite(x)])
-        many = max((d.size for d in data), default=0) > 20000
-        # a box needs a few points: fewer are drawn as points, with their values
-        keep = [i for i, d in enumerate(data) if d.size >= 5]
-        if keep:
-            bp = ax.boxplot([data[i] for i in keep], positions=[i + 1 for i in keep],
-                            widths=0.6, patch_artist=True, showfliers=not many,
-                            flierprops={"markersize": 2, "alpha": 0.4})
-            for patch, i in zip(bp["boxes"], keep, strict=True):
-                patch.set_facecolor(controller_color(names[i]) or "#999999")
-                patch.set_alpha(0.6)
-        for i, d in enumerate(data):
-            if 0 < d.size < 5:
-                ax.scatter(np.full(d.size, i + 1.0), d, s=36, zorder=3,
-                           color=controller_color(names[i]) or "#999999",
-                           edgecolors="black", linewidths=0.7)
-                for v in d:
-                    ax.annotate(f"{v:.3g}", (i + 1.0, float(v)), xytext=(7, 0),
-                                textcoords="offset points", va="center", fontsize=7)
-            elif d.size == 0:
-                ax.text(i + 1.0, 0.5, "no value", transform=ax.get_xaxis_transform(),
-                        ha="center", va="center", fontsize=8, color="#6c757d")
-        ax.set_xlim(0.4, len(names) + 0.6)
-        ax.set_xticks(range(1, len(names) + 1))
-        ax.set_xticklabels([f"{n.upper()}\n{_rate(columns[n]['failed'])} failed"
-                            for n in names], fontsize=8)
-        ax.set_title(label, y=1.0)
-        if log_axis and any(d.size and d.min() > 0 for d in data):
-            ax.set_yscale("log")
-        ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle(title + "\nboxes: quartiles; whiskers: 1.5 IQR; fewer than 5 values: the "
-                 "points; diverged runs are not drawn (settling: settled runs only)", fontsize=9)
-    fit_grid(fig, [list(axes)])
-    return save_figure(fig, path)
+    items = panels(columns, BOX_METRICS, {k: SUMMARY_METRICS[k] for k in BOX_METRICS},
+                   [f"{n.upper()}\n{_rate(columns[n]['failed'])} failed" for n in names],
+                   [controller_color(n) or "#999999" for n in names])
+    subtitle = ("boxes: quartiles; whiskers: 1.5 IQR; fewer than 5 values: the points; "
+                "diverged runs are not drawn (settling: settled runs only)")
+    return atomic_write_bytes(Path(path), draw_png(items, f"{title}\n{subtitle}"))
 
 
 def _rate(flags: np.ndarray) -> str:
