@@ -129,7 +129,8 @@ def test_settling_and_overshoot_equal_step_info_batch_bit_for_bit(T: int, seed: 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 6, 7, 8, 9])
 def test_cost_and_iae_equal_numpys_sums_bit_for_bit(n: int):
-    """cost_j adds its joints joint by joint: the bits of NumPy's ``sum(axis=2)``."""
+    """cost_j adds its joints joint by joint and the trapezoids take dt in full: the bits
+    of NumPy's ``sum(axis=2)`` and of the broadcast formula."""
     from types import SimpleNamespace
 
     from arm3dof.analysis.metrics import _trapz, cost_j, iae
@@ -140,9 +141,14 @@ def test_cost_and_iae_equal_numpys_sums_bit_for_bit(n: int):
     res = SimpleNamespace(t=np.linspace(0.0, 3.0, T), e=rng.normal(size=(B, T, n)) * scale,
                           u=rng.normal(size=(B, T, n)) * 50.0, diverged=np.zeros(B, bool))
     res.e[3, 100:] = np.nan
+    def trapz(y: np.ndarray) -> np.ndarray:  # the formula, in time order
+        dt = np.diff(res.t).reshape((-1,) + (1,) * (y.ndim - 2))
+        return np.cumsum(dt * (0.5 * (y[:, 1:] + y[:, :-1])), axis=1)[:, -1]
+
     for w in (0.05, 0.3):
-        want = _trapz(np.abs(res.e).sum(axis=2)
-                      + w * np.abs(res.u - res.u[:, -1:, :]).sum(axis=2), res.t)
+        want = trapz(np.abs(res.e).sum(axis=2)
+                     + w * np.abs(res.u - res.u[:, -1:, :]).sum(axis=2))
         want = np.where(np.isfinite(want), want, np.inf)
         assert cost_j(res, w).tobytes() == want.tobytes()
-    assert iae(res).tobytes() == _trapz(np.abs(res.e), res.t).tobytes()
+    assert iae(res).tobytes() == trapz(np.abs(res.e)).tobytes()
+    assert _trapz(np.abs(res.e[:, :1]), res.t[:1]).tobytes() == np.zeros((B, n)).tobytes()

@@ -325,7 +325,10 @@ def _shift(info: StepInfo, t0: float) -> StepInfo:
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Trapezoid integral along axis 1 (time) of ``y`` (B, T, ...), summed in time order
     (as the native loop sums J, so the two agree to the bit)."""
-    dt = np.diff(t).reshape((-1,) + (1,) * (y.ndim - 2))
+    dt = np.diff(t)
+    if y.ndim > 2:  # dt as (T - 1, ...) in full: NumPy's broadcast over a short last axis
+        dt = np.ascontiguousarray(np.broadcast_to(dt.reshape((-1,) + (1,) * (y.ndim - 2)),
+                                                  (dt.size, *y.shape[2:])))
     terms = dt * (0.5 * (y[:, 1:] + y[:, :-1]))
     if terms.shape[1] == 0:
         return np.zeros(terms.shape[:1] + terms.shape[2:])
