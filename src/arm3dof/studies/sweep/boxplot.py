@@ -219,8 +219,7 @@ def _draw_panel(draw: Any, font: _Fonts, p: Panel, x0: float, panel_w: float, to
     lo, hi = _limits(p)
     tick, pad = px(3.5), px(3.5)
     if p.log:
-        majors = _log_ticks(lo, hi)
-        labels = [(v, base, exp) for v, base, exp in majors]
+        labels = _log_ticks(lo, hi)
     else:
         nbins = max(1, min(9, int((bottom - top) / px(20.0))))
         values, step = _linear_ticks(lo, hi, nbins)
