@@ -148,8 +148,8 @@ class TuningRun:
 def _bounds(spec: Any, cls: type[Controller], setup: ResolvedScenario,
             per_joint: bool) -> tuple[np.ndarray, np.ndarray]:
     if spec is None:
-        return tuning_bounds(cls, setup.robot, setup.q0, per_joint, h=setup.scenario.h,
-                            passes=setup.passes)
+        sc = setup.scenario
+        return tuning_bounds(cls, setup.robot, setup.q0, per_joint, h=sc.h, passes=setup.passes)
     if isinstance(spec, str | Path):
         table = read_toml(Path(spec))
         try:
@@ -471,12 +471,10 @@ def _run_tuning(plan: TuningPlan, out: Path, resume: bool,
 
 
 def _default_cost(plan: TuningPlan, objective: StudyObjective) -> float | None:
-    """J of the law's default gains on this arm as the swarm measures it, or None where it
-    has none (a plug-in whose defaults fail: said once, the tuned gains are written all the
-    same)."""
+    """J of the law's defaults (designed on the model) as the swarm measures it, or None
+    (a plug-in whose defaults fail: said once, the tuned gains are written all the same)."""
     setup = plan.setup
     try:
-        # defaults designed on the model
         gains = resolve_gains(plan.cls, setup.robot, setup.q0, None, h=setup.scenario.h,
                               design=plan.model, passes=setup.passes)
         return objective.cost_of(gains)
