@@ -44,11 +44,14 @@ import time
 from collections.abc import Callable, Hashable
 from pathlib import Path
 
+import numpy as np
+
 from .cache import cache_dir, fallback, file_reason, unsafe_reason
 from .interface import PROBLEM
 
 __all__ = ["COMPILE_SECONDS", "FLAGS", "MAX_SOURCE_BYTES", "Builds", "cache_dir",
-           "casadi_version", "compiler", "compiler_identity", "enabled", "unsafe_reason"]
+           "casadi_version", "compiler", "compiler_identity", "enabled", "law_at",
+           "unsafe_reason"]
 # cache_dir and unsafe_reason live in .cache; re-exported here, where callers found them
 
 log = logging.getLogger(__name__)
@@ -221,11 +224,18 @@ class Builds:
 
     @staticmethod
     def key(source: str, n: int) -> str:
-        """The cache key of the loop of ``source`` on ``n`` joints: SHA-256 of the source,
-        ``loop.c``, the compiler's identity, the flags and the CPU."""
+        """The cache key of the loop of ``source`` on ``n`` joints (:meth:`key_of` its
+        SHA-256)."""
+        return Builds.key_of(_sha256(source.encode()), n)
+
+    @staticmethod
+    def key_of(source_sha256: str, n: int) -> str:
+        """The cache key of the loop of the source of SHA-256 ``source_sha256`` on ``n``
+        joints: SHA-256 of that hash, ``loop.c``, the compiler's identity, the flags and
+        the CPU."""
         cc = compiler()
         h = hashlib.sha256()
-        for part in (source.encode(), _driver(), compiler_identity(cc) if cc else "",
+        for part in (source_sha256, _driver(), compiler_identity(cc) if cc else "",
                      *FLAGS, f"-DA3_NV={n}", _cpu()):
             h.update(part.encode() if isinstance(part, str) else part)
             h.update(b"\0")
@@ -236,11 +246,17 @@ class Builds:
         """Where the library of ``key`` is cached (:func:`cache_dir`)."""
         return cache_dir() / f"loop-{key[:32]}.so"
 
-    def get(self, memo: Hashable, source: Callable[[], str], n: int,
-            what: str) -> ctypes.CDLL:
+    def get(self, memo: Hashable, source: Callable[[], str], n: int, what: str,
+            trace: Callable[[], str | None] | None = None,
+            check: Callable[[ctypes.CDLL], str] | None = None) -> ctypes.CDLL:
         """The library of the configuration ``memo``: loaded in this process, or from the
         cache (verified), or generated (``source()``) and compiled now (announced on stderr
         with the time it took; one build at a time per configuration, across threads).
+
+        ``trace()``: the configuration's key across processes (:mod:`.memo`), or None. With
+        one, a library the memo names for it is loaded without calling ``source()`` when
+        ``check(lib)`` finds nothing wrong (it returns why not, "" when all is right); else,
+        and after every ``source()``, the memo is brought up to date once the library is had.
 
         Raises:
             RuntimeError: generating or compiling failed (the message says why; remembered
@@ -261,7 +277,10 @@ class Builds:
                 if memo in self._failed:
                     raise RuntimeError(self._failed[memo])
             try:
-                lib, key = self._obtain(source, n, what)
+                tkey = _guarded(trace)
+                lib, key = self._remembered(tkey, check, n)
+                if lib is None:
+                    lib, key = self._obtain(source, n, what, tkey)
             except RuntimeError as exc:
                 with self._lock:
                     self._failed[memo] = str(exc)
@@ -271,7 +290,51 @@ class Builds:
                 self._libs[key] = lib
             return lib
 
-    def _obtain(self, source: Callable[[], str], n: int, what: str) -> tuple[ctypes.CDLL, str]:
+    def _remembered(self, tkey: str | None, check: Callable[[ctypes.CDLL], str] | None,
+                    n: int) -> tuple[ctypes.CDLL | None, str]:
+        """The library the trace memo names for the trace key ``tkey``, verified and
+        checked, or (None, "") (then the law is traced)."""
+        from . import memo
+
+        hit = memo.lookup(tkey, n) if tkey else None
+        if hit is None or hit[1] > MAX_SOURCE_BYTES:
+            return None, ""
+        key = self.key_of(hit[0], n)
+        with self._lock:
+            lib = self._libs.get(key)
+        if lib is None:
+            lib = _load_cached(self._where(key), key, n)
+        if lib is None:
+            return None, ""
+        try:
+            why = check(lib) if check is not None else ""
+        except Exception as exc:  # noqa: BLE001 - a law's code at the probe: re-trace
+            why = f"{type(exc).__name__}: {exc}"
+        if why:
+            log.info("the cached native loop fails its first-sample check (%s); tracing", why)
+            return None, ""
+        return lib, key
+
+    def _where(self, key: str) -> Path:
+        """:meth:`path`, or the private cache's when a file there is not trustworthy."""
+        path = self.path(key)
+        for p in (path, _sidecar(path)):
+            why = file_reason(p) if os.path.lexists(p) else ""
+            if why:  # a file in our own cache that another user could have written
+                return fallback(str(path.parent), why) / path.name
+        return path
+
+    def _obtain(self, source: Callable[[], str], n: int, what: str,
+                tkey: str | None = None) -> tuple[ctypes.CDLL, str]:
+        lib, key, text = self._traced(source, n, what)
+        if tkey:  # only now: a failed trace or build is never remembered
+            from . import memo
+
+            memo.record(tkey, _sha256(text.encode()), len(text), n)
+        return lib, key
+
+    def _traced(self, source: Callable[[], str], n: int,
+                what: str) -> tuple[ctypes.CDLL, str, str]:
         try:
             text = source()
         except ValueError as exc:  # the law does not trace: nothing to compile
@@ -284,17 +347,12 @@ class Builds:
         key = self.key(text, n)
         with self._lock:
             if key in self._libs:
-                return self._libs[key], key
-        path = self.path(key)
-        for p in (path, _sidecar(path)):
-            why = file_reason(p) if os.path.lexists(p) else ""
-            if why:  # a file in our own cache that another user could have written
-                path = fallback(str(path.parent), why) / path.name
-                break
+                return self._libs[key], key, text
+        path = self._where(key)
         lib = _load_cached(path, key, n)
         if lib is not None:
-            return lib, key
-        return self._build(text, key, n, what, path), key
+            return lib, key, text
+        return self._build(text, key, n, what, path), key, text
 
     def _build(self, text: str, key: str, n: int, what: str, path: Path) -> ctypes.CDLL:
         start = time.monotonic()
@@ -316,6 +374,54 @@ class Builds:
         print(f"arm3dof: native closed loop for {what} compiled in "
               f"{time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
         return lib
+
+
+def _guarded(trace: Callable[[], str | None] | None) -> str | None:
+    """``trace()``, None when there is none or it raises (the law is then traced)."""
+    if trace is None:
+        return None
+    try:
+        return trace()
+    except Exception as exc:  # noqa: BLE001 - whatever a plug-in's module holds
+        log.info("no trace key (%s: %s)", type(exc).__name__, exc)
+        return None
+
+
+def law_at(lib: ctypes.CDLL, inputs: list[np.ndarray | None], sizes: tuple[int, ...],
+           ) -> list[np.ndarray]:
+    """The compiled law ``a3_law`` (``a3_ctrl``) of a loaded ``lib`` at one point: each of
+    ``inputs`` (flat, None read as zeros, as the loop passes the baked-in parameters) on
+    every lane, the first lane of each output. ``sizes``: the values of each input, then
+    of each output, as this configuration's law has them; the library's law must declare
+    the same (``a3_law_io``) before it is called, so a library of another law is never
+    handed buffers of the wrong size.
+
+    Raises:
+        ValueError: ``lib`` has no ``a3_law`` or its law's sizes differ from ``sizes``.
+    """
+    from .simd import LANES
+
+    try:
+        fn, io = lib.a3_law, lib.a3_law_io
+    except AttributeError as exc:
+        raise ValueError(f"the library has no law to check ({exc})") from None
+    io.restype, io.argtypes = ctypes.c_int, [ctypes.c_int]
+    declared = tuple(io(i) for i in range(len(sizes))) + (io(len(sizes)),)
+    if declared != (*sizes, -1):
+        raise ValueError(f"its law's inputs and outputs have {declared[:-1]} values, this "
+                         f"law's {sizes}")
+    for x, k in zip(inputs, sizes, strict=False):
+        if x is not None and np.asarray(x).size != k:
+            raise ValueError(f"an input of {np.asarray(x).size} values where {k} are read")
+    fn.restype = None
+    dp = ctypes.POINTER(ctypes.c_double)
+    keep = [None if x is None else np.ascontiguousarray(
+        np.repeat(np.asarray(x, dtype=float).reshape(-1, 1), LANES, axis=1)) for x in inputs]
+    outs = [np.zeros((max(k, 1), LANES)) for k in sizes[len(inputs):]]
+    arg = (dp * len(keep))(*(dp() if a is None else a.ctypes.data_as(dp) for a in keep))
+    res = (dp * len(outs))(*(o.ctypes.data_as(dp) for o in outs))
+    fn(arg, res)
+    return [o[:k, 0].copy() for o, k in zip(outs, sizes[len(inputs):], strict=True)]
 
 
 def _sidecar(path: Path) -> Path:

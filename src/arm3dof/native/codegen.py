@@ -20,6 +20,7 @@ run); ``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and t
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,8 +33,8 @@ from .interface import declarations
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "control_function", "gain_rows", "generate",
-           "plant_function", "state_rows"]
+__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "check_law", "control_function", "gain_rows",
+           "generate", "plant_function", "state_rows"]
 
 #: Most instructions of a traced function (law or plant step) that are turned into C: about
 #: 60 bytes of C each, so the generated file stays under ~100 MB (the compiler's budget and
@@ -48,7 +49,8 @@ class LoopCode:
 
     Attributes:
         source: the C text of the closed loop: ``header``, the problem's declarations
-            (:mod:`arm3dof.native.interface`), ``law`` and ``plant``.
+            (:mod:`arm3dof.native.interface`), ``law``, the sizes of its inputs and outputs
+            (``a3_ctrl_io``, which ``loop.c`` reports) and ``plant``.
         header: the includes, ``A3_LANES`` and the lane helpers (:func:`~.simd.prelude`),
             what ``law`` and ``plant`` each need.
         law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring) — with
@@ -197,7 +199,9 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         law = emit(fc, "a3_ctrl")
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
-    source = "\n".join([header, declarations(), law, plant])
+    io = [fc.nnz_in(i) for i in range(fc.n_in())] + [fc.nnz_out(i) for i in range(fc.n_out())]
+    sizes = f"static const int a3_ctrl_io[{len(io)}] = {{{', '.join(map(str, io))}}};\n"
+    source = "\n".join([header, declarations(), law, sizes, plant])
     return LoopCode(source=source, header=header, law=law, plant=plant, n=n,
                     states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
@@ -218,6 +222,19 @@ class Probe:
 
 
 def _check_trace(ctrl: Controller, fc: ca.Function, probe: Probe) -> None:
+    why = check_law(ctrl, probe, lambda *args: fc(*args))
+    if why:
+        raise ValueError(why)
+
+
+def check_law(ctrl: Controller, probe: Probe, law: Callable[..., Sequence[Any]]) -> str:
+    """What differs between ``law`` and ``ctrl``'s NumPy law at ``probe`` (the first run's
+    gains and initial state), or "".
+
+    ``law(q, v, st, q_ref, v_ref, a_ref, gains, pc, cfg)`` gives ``(u, s, st⁺)``, each flat:
+    the traced function, or a compiled library's (:func:`~.build.law_at`). Compared to
+    1e-9 (relative and absolute), NaN where NumPy's is NaN.
+    """
     from ..controllers.ops import NumpyOps
 
     n = ctrl.n
@@ -233,15 +250,18 @@ def _check_trace(ctrl: Controller, fc: ca.Function, probe: Probe) -> None:
             if ctrl.state_names else np.zeros(0)]
     st = (np.concatenate([state[k].reshape(-1) for k in ctrl.state_names])
           if ctrl.state_names else np.zeros(0))
-    got = fc(probe.q, probe.v, st, probe.q_ref, probe.v_ref, probe.a_ref,
-             gain_rows(ctrl)[0], probe.pc, np.array([ctrl.h, ctrl.eps]))
+    got = law(probe.q, probe.v, st, probe.q_ref, probe.v_ref, probe.a_ref,
+              gain_rows(ctrl)[0], probe.pc, np.array([ctrl.h, ctrl.eps]))
     for name, w, g in zip(("torque", "sliding variable", "state"), want, got, strict=True):
         g = np.asarray(g, dtype=float).reshape(-1)
+        if g.shape != w.shape:
+            return f"{ctrl.name}'s law gives {g.size} values of its {name}, NumPy {w.size}"
         ok = np.isclose(g, w, rtol=1e-9, atol=1e-9) | (np.isnan(g) & np.isnan(w))
         if not ok.all():
-            raise ValueError(f"{ctrl.name}'s law on symbols gives another {name} than on NumPy "
-                             f"({g[~ok][0]:.6g} vs {w[~ok][0]:.6g}); compute with ops' "
-                             "functions only (no float(), math or NumPy of a value)")
+            return (f"{ctrl.name}'s law on symbols gives another {name} than on NumPy "
+                    f"({g[~ok][0]:.6g} vs {w[~ok][0]:.6g}); compute with ops' functions "
+                    "only (no float(), math or NumPy of a value)")
+    return ""
 
 
 def gain_rows(ctrl: Controller) -> np.ndarray:

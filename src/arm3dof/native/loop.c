@@ -207,6 +207,13 @@ int a3_loop(const A3Problem* p) {
   return J.failed;
 }
 
+/* The law alone on A3_LANES runs (arguments as a3_ctrl's): a cached library named by the
+ * trace memo (memo.py) is run once on the first sample and compared with the NumPy law
+ * before a process uses it, after its declared sizes (a3_ctrl_io: the values of each of
+ * the 9 inputs, then of the 3 outputs; -1 past them) were found to be the law's. */
+void a3_law(const double** arg, double** res) { a3_ctrl(arg, res); }
+int a3_law_io(int i) { return i >= 0 && i < 12 ? a3_ctrl_io[i] : -1; }
+
 /* The library's description, checked before any call (build.py): joints, lanes, the key
  * it was built for and the size of the problem struct it reads. */
 int a3_nv(void) { return A3_NV; }

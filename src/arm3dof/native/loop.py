@@ -35,6 +35,7 @@ from ..controllers.base import Controller
 from ..exceptions import ConfigError
 from .build import Builds, casadi_version, compiler, enabled
 from .interface import PROBLEM
+from .memo import NOT_CONFIG, has_unplain, plain
 
 __all__ = ["BUILDS", "LoopOutput", "attempt", "closed_loop", "cores"]
 
@@ -94,54 +95,27 @@ def _structure(model: pin.Model) -> Any:
     return _structures[sig]
 
 
-#: instance attributes that are inputs of the loop or not part of the law
-_NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
-_UNPLAIN = object()
-
-
-def _plain(x: Any) -> Any:
-    """``x`` as a hashable memo part, :data:`_UNPLAIN` for a value that cannot be compared
-    by value (an object of its own), None for what cannot shape a law (functions, ...)."""
-    if isinstance(x, np.ndarray):
-        return (x.dtype.str, x.shape, x.tobytes())
-    if x is None or isinstance(x, bool | int | float | str | bytes | np.generic):
-        return x
-    if isinstance(x, tuple | list | frozenset | set):
-        return tuple(_plain(v) for v in (sorted(x, key=repr) if isinstance(x, set | frozenset)
-                                         else x))
-    if isinstance(x, dict):
-        return tuple(sorted((str(k), _plain(v)) for k, v in x.items()))
-    if callable(x) or isinstance(x, type):
-        return None
-    return _UNPLAIN
-
-
 def _memo(ctrl: Controller, *rest: Any) -> Hashable:
     """The in-process memo of a law's generated loop (:class:`~.build.Builds`): the class
     object itself, every instance attribute by value and the plain class attributes of its
     classes (values; methods and descriptors are the class's code), and ``rest``. Within one
     process a class's code does not change (a law monkeypatched at run time is the
     exception: the memo would not see it), so the tracing, 0.2-0.8 s, is done once per
-    configuration and process; across processes the key is the hash of the generated
-    source. An instance attribute that cannot be compared by value makes the memo unique
+    configuration and process; across processes the trace memo (:mod:`.memo`) names the
+    generated source's hash, and the library is checked on the first sample. An instance
+    attribute that cannot be compared by value makes the memo unique
     (traced every time)."""
     cls = type(ctrl)
-    own = tuple(sorted((k, _plain(v)) for k, v in vars(ctrl).items()
-                       if k not in _NOT_CONFIG and not k.startswith("_df")))
+    own = tuple(sorted((k, plain(v)) for k, v in vars(ctrl).items()
+                       if k not in NOT_CONFIG and not k.startswith("_df")))
     klass = tuple((c, tuple(sorted((k, pv) for k, v in vars(c).items()
                                    if not k.startswith("__")
-                                   and (pv := _plain(v)) is not None and not _has_unplain(pv))))
+                                   and (pv := plain(v)) is not None and not has_unplain(pv))))
                   for c in cls.__mro__ if c is not object)
     memo = (cls, own, klass, casadi_version(), *rest)
-    if _has_unplain(memo):
+    if has_unplain(memo):
         return object()
     return memo
-
-
-def _has_unplain(x: Any) -> bool:
-    if x is _UNPLAIN:
-        return True
-    return isinstance(x, tuple) and any(_has_unplain(v) for v in x)
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -258,16 +232,34 @@ def _run(
     fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
     memo = _memo(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes())
 
-    def source() -> str:
-        from .codegen import Probe, generate
+    from .codegen import Probe
 
-        probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
+    probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
+
+    def source() -> str:
+        from .codegen import generate
+
         return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed,
                         probe=probe).source
 
+    def trace() -> str | None:
+        from .memo import trace_key
+
+        return trace_key(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes(), n)
+
+    def check(lib: ctypes.CDLL) -> str:
+        """The library's law on the first sample against NumPy (as the trace is checked)."""
+        from .build import law_at
+        from .codegen import check_law
+
+        m, g = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
+        sizes = (n, n, m, n, n, n, g, pc.shape[1], 2, n, n, m)  # inputs, then outputs
+        return check_law(ctrl, probe, lambda q, v, st, qr, vr, ar, gs, _pc, cfg: law_at(
+            lib, [q, v, st, qr, vr, ar, gs, None, cfg], sizes))  # pc baked in, as below
+
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
-        lib = BUILDS.get(memo, source, n, what)
+        lib = BUILDS.get(memo, source, n, what, trace, check)
     except (RuntimeError, ValueError) as exc:  # it does not trace, or did not compile
         _refuse(backend, str(exc))
     states, n_gains = len(ctrl.state_names) * n, len(ctrl.gain_names) * n

@@ -1,0 +1,321 @@
+"""A memo across processes: from what a law's generated C follows from to that C's hash.
+
+The library cache (:mod:`.build`) is keyed by the SHA-256 of the generated C, so without
+this memo every process traces the law and the plant step on CasADi symbols (0.2 s on the
+thesis arm, 0.4-0.5 s on Panda) only to learn which library it already has. The memo maps
+a *trace key* — the SHA-256 of everything the tracing reads — to the SHA-256 and size of
+the C it produced; a warm process looks the library up by that hash and skips the trace.
+
+The trace key (:func:`trace_key`) is made of
+
+* the memo's format, arm3dof's version, Python's, NumPy's, CasADi's and Pinocchio's;
+* the SHA-256 of every ``*.py`` and ``*.c`` file of the arm3dof package (the generator,
+  the symbolic dynamics, the built-in laws and what they call: any edit re-traces);
+* the law: its class's module and name and those of its bases; each instance attribute
+  but the loop's inputs, by value, and each plain class attribute, by value (what the
+  in-process memo of :mod:`.loop` compares); for a class outside arm3dof (a plug-in), the
+  bytes of its module's file and a fingerprint of that module's globals (plain values by
+  value, functions and the methods of classes by their compiled code, so a helper replaced
+  at run time counts), and the same of the modules of its own package it refers to (other
+  packages' modules it refers to: their files' bytes);
+* the arm: the controller model's kinematic structure and inertial parameters (folded into
+  the C), the plant's zero-parameter pattern, the friction law and its boundary layer, the
+  joint count.
+
+No key is made (the law is traced, as before) when a part cannot be pinned down: a class
+without a source file (defined in ``python -c`` or a notebook), an instance attribute that
+cannot be compared by value, or a function held by the instance.
+
+An entry (``trace-KEY.json`` in :func:`~.cache.cache_dir`, beside the libraries) is trusted
+like them: it is read only when it is a regular file of this user that nobody else can
+write, and used only when it names the trace key asked for and its own SHA-256 over its
+fields matches (a truncated or edited entry is ignored, and the law traced). It is written
+under a temporary name, mode 0600, then renamed into place, and only after the library was
+had (a failed trace or build is never recorded). Even then the library is not trusted
+blindly: :mod:`.loop` runs its law on the first sample and compares it with the NumPy law
+before any use (:func:`~.codegen.check_law`); a difference re-traces.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import sys
+import sysconfig
+import tempfile
+import types
+from pathlib import Path
+from typing import Any
+
+from .cache import cache_dir, file_reason
+
+__all__ = ["FORMAT", "NOT_CONFIG", "UNPLAIN", "has_unplain", "lookup", "package_digest", "plain",
+           "record", "trace_key"]
+
+#: the memo's format (part of every key: a change of what an entry means starts afresh)
+FORMAT = "arm3dof-trace-memo 1"
+_PACKAGE = Path(__file__).resolve().parents[1]
+#: libraries whose versions are in the key: their modules are not fingerprinted
+_VERSIONED = frozenset({"numpy", "casadi", "pinocchio", "scipy"})
+UNPLAIN = object()
+#: instance attributes that are inputs of the loop or not part of the law
+NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
+
+
+def plain(x: Any) -> Any:
+    """``x`` as a hashable memo part, :data:`UNPLAIN` for a value that cannot be compared
+    by value (an object of its own), None for what cannot shape a law (functions, ...)."""
+    import numpy as np
+
+    if isinstance(x, np.ndarray):
+        return (x.dtype.str, x.shape, x.tobytes())
+    if x is None or isinstance(x, bool | int | float | str | bytes | np.generic):
+        return x
+    if isinstance(x, tuple | list | frozenset | set):
+        return tuple(plain(v) for v in (sorted(x, key=repr) if isinstance(x, set | frozenset)
+                                        else x))
+    if isinstance(x, dict):
+        return tuple(sorted((str(k), plain(v)) for k, v in x.items()))
+    if callable(x) or isinstance(x, type):
+        return None
+    return UNPLAIN
+
+
+def has_unplain(x: Any) -> bool:
+    """Whether :data:`UNPLAIN` is anywhere in the nested tuple ``x``."""
+    if x is UNPLAIN:
+        return True
+    return isinstance(x, tuple) and any(has_unplain(v) for v in x)
+
+
+@functools.lru_cache(maxsize=1)
+def package_digest() -> str:
+    """SHA-256 over the relative path and bytes of every ``*.py`` and ``*.c`` file of the
+    arm3dof package (~190 files, a few ms)."""
+    h = hashlib.sha256()
+    files = sorted(p for p in _PACKAGE.rglob("*") if p.suffix in (".py", ".c")
+                   and "__pycache__" not in p.parts and p.is_file())
+    for p in files:
+        h.update(str(p.relative_to(_PACKAGE)).encode() + b"\0")
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[str, ...]:
+    import numpy as np
+    import pinocchio as pin
+
+    from ..version import __version__
+    from .build import casadi_version
+
+    return (FORMAT, __version__, sys.version, np.__version__, casadi_version(),
+            str(getattr(pin, "__version__", "")))
+
+
+@functools.lru_cache(maxsize=1)
+def _stdlib() -> tuple[str, ...]:
+    paths = sysconfig.get_paths()
+    return tuple(os.path.realpath(paths[k]) + os.sep for k in ("stdlib", "platstdlib")
+                 if k in paths)
+
+
+def _kind(mod: types.ModuleType) -> str:
+    """``"package"`` (arm3dof: its files are hashed), ``"versioned"`` (the standard library
+    and :data:`_VERSIONED`: their versions are in the key) or ``"other"``."""
+    name = mod.__name__
+    top = name.split(".")[0]
+    if top == "arm3dof":
+        return "package"
+    if top in _VERSIONED or name in sys.builtin_module_names:
+        return "versioned"
+    file = getattr(mod, "__file__", None)
+    if file and os.path.realpath(file).startswith(_stdlib()) \
+            and "site-packages" not in file and "dist-packages" not in file:
+        return "versioned"
+    return "other"
+
+
+def _code(co: types.CodeType, depth: int = 0) -> tuple[Any, ...]:
+    """A compiled function's code without its line numbers (constants recursed, sets
+    sorted: the same in every process)."""
+    consts: list[Any] = []
+    for c in co.co_consts:
+        if isinstance(c, types.CodeType):
+            consts.append(_code(c, depth + 1) if depth < 20 else "deep")
+        elif isinstance(c, frozenset):
+            consts.append(tuple(sorted(map(repr, c))))
+        else:
+            consts.append(repr(c))
+    return (co.co_code, co.co_names, co.co_varnames, co.co_freevars, tuple(consts))
+
+
+def _function(f: Any) -> Any:
+    """A function by its code, defaults and the plain values of its closure; None when
+    ``f`` is not a Python function."""
+    f = getattr(f, "__func__", f)  # staticmethod, classmethod, bound method
+    if isinstance(f, property):
+        return tuple(_function(g) for g in (f.fget, f.fset, f.fdel))
+    if not isinstance(f, types.FunctionType):
+        return None
+    cells = tuple(_function(c.cell_contents) or plain(c.cell_contents)
+                  if c.cell_contents is not f else "self" for c in (f.__closure__ or ()))
+    return (f.__module__, f.__qualname__, _code(f.__code__), plain(f.__defaults__),
+            plain(f.__kwdefaults__), cells)
+
+
+def _file_digest(mod: types.ModuleType) -> str | None:
+    file = getattr(mod, "__file__", None)
+    if not file:
+        return None
+    try:
+        return hashlib.sha256(Path(file).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _globals(mod: types.ModuleType, tops: set[str], queue: list[types.ModuleType]) -> Any:
+    """A fingerprint of ``mod``'s globals; modules of the packages ``tops`` it refers to are
+    appended to ``queue``, others are recorded by their file."""
+    out: list[Any] = []
+    for name, value in sorted(vars(mod).items()):
+        if name.startswith("__"):
+            continue
+        other = value if isinstance(value, types.ModuleType) else \
+            sys.modules.get(str(getattr(value, "__module__", "") or ""))
+        if other is not None and other is not mod and _kind(other) == "other":
+            if other.__name__.split(".")[0] in tops:
+                queue.append(other)
+            else:
+                out.append((name, "module", other.__name__, _file_digest(other)))
+        if isinstance(value, types.ModuleType):
+            out.append((name, "module", value.__name__))
+        elif isinstance(value, type):
+            out.append((name, "class", value.__module__, value.__qualname__,
+                        _class_body(value) if value.__module__ == mod.__name__ else None))
+        elif (fn := _function(value)) is not None:
+            out.append((name, "function", fn))
+        else:
+            p = plain(value)
+            if p is not None and not has_unplain(p):
+                out.append((name, "value", p))
+    return tuple(out)
+
+
+def _class_body(c: type) -> Any:
+    """A class's functions by code and its plain attributes by value."""
+    out: list[Any] = []
+    for k, v in sorted(vars(c).items()):
+        if k in ("__dict__", "__weakref__", "__doc__", "__module__", "__qualname__"):
+            continue
+        fn = _function(v)
+        if fn is not None:
+            out.append((k, fn))
+        else:
+            p = plain(v)
+            if p is not None and not has_unplain(p):
+                out.append((k, p))
+    return tuple(out)
+
+
+def _law(ctrl: Any) -> Any:
+    """The law's part of the trace key (module docstring), or None when it cannot be
+    pinned down."""
+    own = []
+    for k, v in sorted(vars(ctrl).items()):
+        if k in NOT_CONFIG or k.startswith("_df"):
+            continue
+        p = plain(v)
+        if p is None and v is not None or has_unplain(p):
+            return None  # a function or an object held by the instance
+        own.append((k, p))
+    classes: list[Any] = []
+    outside: list[types.ModuleType] = []
+    for c in type(ctrl).__mro__:
+        if c is object:
+            continue
+        mod = sys.modules.get(c.__module__)
+        if mod is None:
+            return None
+        classes.append((c.__module__, c.__qualname__, _class_body(c)))
+        if _kind(mod) == "other":
+            outside.append(mod)
+    tops = {m.__name__.split(".")[0] for m in outside}
+    seen: dict[str, Any] = {}
+    queue = list(outside)
+    while queue:
+        mod = queue.pop()
+        if mod.__name__ in seen:
+            continue
+        digest = _file_digest(mod)
+        if digest is None:
+            return None  # a law without a source file: traced every time
+        seen[mod.__name__] = None
+        seen[mod.__name__] = (digest, _globals(mod, tops, queue))
+    return (tuple(own), tuple(classes), tuple(sorted(seen.items())))
+
+
+def trace_key(ctrl: Any, *rest: Any) -> str | None:
+    """The SHA-256 of everything ``ctrl``'s generated closed loop follows from (module
+    docstring), with ``rest`` (the arm's part, bytes and plain values); None when the law
+    cannot be pinned down (then it is traced)."""
+    law = _law(ctrl)
+    if law is None:
+        return None
+    h = hashlib.sha256()
+    for part in (*_versions(), package_digest(), repr(law), *map(repr, rest)):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _path(key: str) -> Path:
+    return cache_dir() / f"trace-{key[:32]}.json"
+
+
+def _seal(key: str, source: str, size: int, n: int) -> str:
+    return hashlib.sha256(f"{FORMAT}\0{key}\0{source}\0{size}\0{n}".encode()).hexdigest()
+
+
+def lookup(key: str, n: int) -> tuple[str, int] | None:
+    """``(SHA-256 of the generated C, its size [bytes])`` recorded for the trace ``key`` on
+    ``n`` joints, or None (no entry, not ours, another key, corrupt)."""
+    path = _path(key)
+    try:
+        if not os.path.lexists(path) or file_reason(path):
+            return None
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(meta, dict):
+        return None
+    source, size = meta.get("source"), meta.get("bytes")
+    if meta.get("key") != key or meta.get("nv") != n or not isinstance(source, str) \
+            or not isinstance(size, int) or meta.get("sha256") != _seal(key, source, size, n):
+        return None
+    return source, size
+
+
+def record(key: str, source: str, size: int, n: int) -> None:
+    """Record that the trace ``key`` on ``n`` joints gave C of SHA-256 ``source`` and
+    ``size`` bytes (atomically, mode 0600; a failure to write is ignored: the next process
+    traces again)."""
+    path = _path(key)
+    entry = {"key": key, "source": source, "bytes": size, "nv": n,
+             "sha256": _seal(key, source, size, n)}
+    name = ""
+    try:
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        with os.fdopen(fd, "w") as f:
+            json.dump(entry, f)
+        os.chmod(name, 0o600)
+        os.replace(name, path)
+        name = ""
+    except OSError:
+        pass
+    finally:
+        if name:
+            Path(name).unlink(missing_ok=True)
