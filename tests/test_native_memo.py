@@ -24,7 +24,7 @@ import pytest
 from _native import SHORT, Arm, arm, assert_agree, gains_for, make, run, same_bytes
 from arm3dof.controllers import SMC, Controller, get_controller
 from arm3dof.model.dynamics import Dynamics
-from arm3dof.native import build, codegen, loop, memo
+from arm3dof.native import build, codegen, loop, memo, probe
 from arm3dof.native import cache as store
 from arm3dof.native.build import compiler
 
@@ -286,7 +286,7 @@ def test_the_first_sample_check_refuses_a_library_of_other_sizes_before_calling_
         a3_law_io = Fn(lambda i: 3 if i < 12 else -1)
 
     with pytest.raises(ValueError, match="values"):
-        build.law_at(Lib(), [None] * 9, (3, 3, 6, 3, 3, 3, 9, 30, 2, 3, 3, 6))  # type: ignore
+        probe.law_at(Lib(), [None] * 9, (3, 3, 6, 3, 3, 3, 9, 30, 2, 3, 3, 6))  # type: ignore
 
 
 class Branching(SMC):

@@ -3,8 +3,12 @@ like code.
 
 A library is the generated C (:mod:`arm3dof.native.codegen`) with ``loop.c`` around it,
 compiled once and cached. Its key is the SHA-256 of everything the bytes follow from and
-nothing kept by hand: the generated source, ``loop.c``, the compiler's identity (its
-resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
+nothing kept by hand: the generated source (its SHA-256), ``loop.c``, the compiler's
+identity (its resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
+A warm process need not generate the source to know that hash: the trace memo
+(:mod:`.memo`) keeps it under the hash of what the source follows from, and a library found
+that way runs its law once on the first sample against NumPy before it is used
+(:meth:`Builds.get`'s ``check``; any difference, and the law is traced as before).
 
 Where: :func:`~arm3dof.native.cache.cache_dir` (an absolute ``$ARM3DOF_CACHE``, else
 ``~/.cache/arm3dof``; a private temporary cache when those are empty, relative or could
@@ -44,14 +48,11 @@ import time
 from collections.abc import Callable, Hashable
 from pathlib import Path
 
-import numpy as np
-
 from .cache import cache_dir, fallback, file_reason, unsafe_reason
 from .interface import PROBLEM
 
 __all__ = ["COMPILE_SECONDS", "FLAGS", "MAX_SOURCE_BYTES", "Builds", "cache_dir",
-           "casadi_version", "compiler", "compiler_identity", "enabled", "law_at",
-           "unsafe_reason"]
+           "casadi_version", "compiler", "compiler_identity", "enabled", "unsafe_reason"]
 # cache_dir and unsafe_reason live in .cache; re-exported here, where callers found them
 
 log = logging.getLogger(__name__)
@@ -100,9 +101,19 @@ def _cpu() -> str:
 
 
 def compiler() -> str | None:
-    """The C compiler (``$CC``, cc, gcc or clang) as a resolved path, or None."""
-    for name in (os.environ.get("CC", ""), "cc", "gcc", "clang"):
-        found = shutil.which(name) if name else None
+    """The C compiler (``$CC``, cc, gcc or clang) as a resolved path, or None (looked up
+    once per ``CC`` and ``PATH``, if the file found is still there)."""
+    found = _compiler(os.environ.get("CC", ""), os.environ.get("PATH", ""))
+    if found is not None and not os.path.isfile(found):
+        _compiler.cache_clear()
+        found = _compiler(os.environ.get("CC", ""), os.environ.get("PATH", ""))
+    return found
+
+
+@functools.lru_cache(maxsize=8)
+def _compiler(cc: str, path: str) -> str | None:
+    for name in (cc, "cc", "gcc", "clang"):
+        found = shutil.which(name, path=path) if name else None
         if found:
             return os.path.realpath(found)
     return None
@@ -385,43 +396,6 @@ def _guarded(trace: Callable[[], str | None] | None) -> str | None:
     except Exception as exc:  # noqa: BLE001 - whatever a plug-in's module holds
         log.info("no trace key (%s: %s)", type(exc).__name__, exc)
         return None
-
-
-def law_at(lib: ctypes.CDLL, inputs: list[np.ndarray | None], sizes: tuple[int, ...],
-           ) -> list[np.ndarray]:
-    """The compiled law ``a3_law`` (``a3_ctrl``) of a loaded ``lib`` at one point: each of
-    ``inputs`` (flat, None read as zeros, as the loop passes the baked-in parameters) on
-    every lane, the first lane of each output. ``sizes``: the values of each input, then
-    of each output, as this configuration's law has them; the library's law must declare
-    the same (``a3_law_io``) before it is called, so a library of another law is never
-    handed buffers of the wrong size.
-
-    Raises:
-        ValueError: ``lib`` has no ``a3_law`` or its law's sizes differ from ``sizes``.
-    """
-    from .simd import LANES
-
-    try:
-        fn, io = lib.a3_law, lib.a3_law_io
-    except AttributeError as exc:
-        raise ValueError(f"the library has no law to check ({exc})") from None
-    io.restype, io.argtypes = ctypes.c_int, [ctypes.c_int]
-    declared = tuple(io(i) for i in range(len(sizes))) + (io(len(sizes)),)
-    if declared != (*sizes, -1):
-        raise ValueError(f"its law's inputs and outputs have {declared[:-1]} values, this "
-                         f"law's {sizes}")
-    for x, k in zip(inputs, sizes, strict=False):
-        if x is not None and np.asarray(x).size != k:
-            raise ValueError(f"an input of {np.asarray(x).size} values where {k} are read")
-    fn.restype = None
-    dp = ctypes.POINTER(ctypes.c_double)
-    keep = [None if x is None else np.ascontiguousarray(
-        np.repeat(np.asarray(x, dtype=float).reshape(-1, 1), LANES, axis=1)) for x in inputs]
-    outs = [np.zeros((max(k, 1), LANES)) for k in sizes[len(inputs):]]
-    arg = (dp * len(keep))(*(dp() if a is None else a.ctypes.data_as(dp) for a in keep))
-    res = (dp * len(outs))(*(o.ctypes.data_as(dp) for o in outs))
-    fn(arg, res)
-    return [o[:k, 0].copy() for o, k in zip(outs, sizes[len(inputs):], strict=True)]
 
 
 def _sidecar(path: Path) -> Path:

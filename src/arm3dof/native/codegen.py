@@ -20,7 +20,6 @@ run); ``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and t
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +29,7 @@ import numpy as np
 from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
 from .interface import declarations
+from .probe import Probe, check_law, gain_rows, state_rows
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
@@ -208,76 +208,10 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
                     has_surface=bool(ctrl.has_surface))
 
 
-@dataclass(frozen=True)
-class Probe:
-    """One sample the traced law is checked at: the run's first state and reference, the
-    first run's gains and internal state, and the controller model's parameters."""
-
-    q: np.ndarray
-    v: np.ndarray
-    q_ref: np.ndarray
-    v_ref: np.ndarray
-    a_ref: np.ndarray
-    pc: np.ndarray
-
-
 def _check_trace(ctrl: Controller, fc: ca.Function, probe: Probe) -> None:
     why = check_law(ctrl, probe, lambda *args: fc(*args))
     if why:
         raise ValueError(why)
-
-
-def check_law(ctrl: Controller, probe: Probe, law: Callable[..., Sequence[Any]]) -> str:
-    """What differs between ``law`` and ``ctrl``'s NumPy law at ``probe`` (the first run's
-    gains and initial state), or "".
-
-    ``law(q, v, st, q_ref, v_ref, a_ref, gains, pc, cfg)`` gives ``(u, s, st⁺)``, each flat:
-    the traced function, or a compiled library's (:func:`~.build.law_at`). Compared to
-    1e-9 (relative and absolute), NaN where NumPy's is NaN.
-    """
-    from ..controllers.ops import NumpyOps
-
-    n = ctrl.n
-    gains = {k: ctrl.gains[k][:1] for k in ctrl.gain_names}
-    state0 = ctrl.initial_state()
-    state = {k: np.asarray(state0[k])[:1] for k in ctrl.state_names}
-    q, v = probe.q.reshape(1, n), probe.v.reshape(1, n)
-    u, s, new = ctrl.control(NumpyOps(ctrl.model, 1), gains, state, q, v, probe.q_ref,
-                             probe.v_ref, probe.a_ref)
-    want = [np.asarray(u, float).reshape(-1),
-            np.zeros(n) if s is None else np.asarray(s, float).reshape(-1),
-            np.concatenate([np.asarray(new[k], float).reshape(-1) for k in ctrl.state_names])
-            if ctrl.state_names else np.zeros(0)]
-    st = (np.concatenate([state[k].reshape(-1) for k in ctrl.state_names])
-          if ctrl.state_names else np.zeros(0))
-    got = law(probe.q, probe.v, st, probe.q_ref, probe.v_ref, probe.a_ref,
-              gain_rows(ctrl)[0], probe.pc, np.array([ctrl.h, ctrl.eps]))
-    for name, w, g in zip(("torque", "sliding variable", "state"), want, got, strict=True):
-        g = np.asarray(g, dtype=float).reshape(-1)
-        if g.shape != w.shape:
-            return f"{ctrl.name}'s law gives {g.size} values of its {name}, NumPy {w.size}"
-        ok = np.isclose(g, w, rtol=1e-9, atol=1e-9) | (np.isnan(g) & np.isnan(w))
-        if not ok.all():
-            return (f"{ctrl.name}'s law on symbols gives another {name} than on NumPy "
-                    f"({g[~ok][0]:.6g} vs {w[~ok][0]:.6g}); compute with ops' functions "
-                    "only (no float(), math or NumPy of a value)")
-    return ""
-
-
-def gain_rows(ctrl: Controller) -> np.ndarray:
-    """The gains as the loop reads them: (B, len(gain_names) n), gain after gain."""
-    return np.ascontiguousarray(np.concatenate([ctrl.gains[g] for g in ctrl.gain_names],
-                                               axis=1)) if ctrl.gain_names \
-        else np.zeros((ctrl.batch, 0))
-
-
-def state_rows(ctrl: Controller) -> np.ndarray:
-    """The law's initial state as the loop reads it: (B, m n)."""
-    st = ctrl.initial_state()
-    if not ctrl.state_names:
-        return np.zeros((ctrl.batch, 0))
-    return np.ascontiguousarray(np.concatenate(
-        [np.broadcast_to(st[k], (ctrl.batch, ctrl.n)) for k in ctrl.state_names], axis=1))
 
 
 def control_function(ctrl: Controller, structure: Structure, pc_const: np.ndarray | None = None,

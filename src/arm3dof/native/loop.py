@@ -23,6 +23,7 @@ same inputs give the same bytes.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 from collections.abc import Hashable
 from dataclasses import dataclass
@@ -33,9 +34,10 @@ import pinocchio as pin
 
 from ..controllers.base import Controller
 from ..exceptions import ConfigError
-from .build import Builds, casadi_version, compiler, enabled
+from .build import Builds, compiler, enabled
 from .interface import PROBLEM
 from .memo import NOT_CONFIG, has_unplain, plain
+from .probe import Probe, check_law, gain_rows, law_at, state_rows
 
 __all__ = ["BUILDS", "LoopOutput", "attempt", "closed_loop", "cores"]
 
@@ -73,24 +75,36 @@ class LoopOutput:
 
 
 def _signature(model: pin.Model) -> str:
-    """The kinematic structure of ``model`` (everything but the inertias), as text."""
-    parts = [repr(np.asarray(model.gravity.linear).tolist())]
+    """The kinematic structure of ``model`` (everything the symbolic dynamics read but the
+    inertias: gravity, each joint's parent, kind, axis and placement, nq, nv and the
+    armature, which they refuse unless zero), as the SHA-256 of its bytes."""
+    h = hashlib.sha256(f"{model.nq} {model.nv}".encode())
+    for x in (model.gravity.linear, model.armature):
+        h.update(np.ascontiguousarray(x, dtype=float).tobytes())
     for j in range(1, model.njoints):
         jm = model.joints[j]
         kind = jm.shortname()
-        axis = (np.asarray(jm.extract().axis).tolist()
-                if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned") else [])
-        pl = model.jointPlacements[j]
-        rot, pos = np.asarray(pl.rotation).tolist(), np.asarray(pl.translation).tolist()
-        parts.append(f"{model.parents[j]} {kind} {axis!r} {rot!r} {pos!r}")
-    return "\n".join(parts)
+        h.update(f"\0{model.parents[j]} {kind}\0".encode())
+        if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            h.update(np.ascontiguousarray(jm.extract().axis, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(model.jointPlacements[j].homogeneous, dtype=float)
+                 .tobytes())
+    return h.hexdigest()
 
 
-def _structure(model: pin.Model) -> Any:
-    from ..model.symbolic import Structure
+def _structure(model: pin.Model, sig: str | None = None) -> Any:
+    """The symbolic dynamics of ``model`` (of signature ``sig``, None: computed here),
+    made once per signature.
 
-    sig = _signature(model)
+    Raises:
+        ValueError: the symbolic dynamics do not support ``model`` (or CasADi is missing).
+    """
+    sig = _signature(model) if sig is None else sig
     if sig not in _structures:
+        try:
+            from ..model.symbolic import Structure
+        except ImportError as exc:
+            raise ValueError(str(exc)) from None
         _structures[sig] = Structure(model)
     return _structures[sig]
 
@@ -112,7 +126,7 @@ def _memo(ctrl: Controller, *rest: Any) -> Hashable:
                                    if not k.startswith("__")
                                    and (pv := plain(v)) is not None and not has_unplain(pv))))
                   for c in cls.__mro__ if c is not object)
-    memo = (cls, own, klass, casadi_version(), *rest)
+    memo = (cls, own, klass, *rest)  # CasADi's version is the process's: not a part
     if has_unplain(memo):
         return object()
     return memo
@@ -211,18 +225,15 @@ def _run(
     models = _plant_models(plant)
     if models is None:
         _refuse(backend, f"a plant of type {type(plant).__name__}")
-    try:
-        structure = _structure(ctrl.model.model)
-        sig = _signature(ctrl.model.model)
-    except (ValueError, ImportError) as exc:
-        _refuse(backend, str(exc))
-    if any(_signature(m) != sig for m in dict.fromkeys(models)):
+    cm = ctrl.model.model
+    sig = _signature(cm)  # the symbolic dynamics are made only to trace (source())
+    if any(m is not cm and _signature(m) != sig for m in dict.fromkeys(models)):
         _refuse(backend, "a plant model's kinematics differ from the controller model's")
     batch, n, steps = ctrl.batch, ctrl.n, t.size
     fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
     eps = eps if smooth else 1.0  # the sign law has no boundary layer
-    pc = _params([ctrl.model.model])
-    pp = _params(models)
+    pc = _params([cm])
+    pp = pc if all(m is cm for m in models) else _params(models)
     if pp.shape[0] not in (1, batch):
         raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
     one_plant = len({id(m) for m in models}) == 1
@@ -232,11 +243,10 @@ def _run(
     fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
     memo = _memo(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes())
 
-    from .codegen import Probe
-
     probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
 
     def source() -> str:
+        structure = _structure(cm, sig)
         from .codegen import generate
 
         return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed,
@@ -249,9 +259,6 @@ def _run(
 
     def check(lib: ctypes.CDLL) -> str:
         """The library's law on the first sample against NumPy (as the trace is checked)."""
-        from .build import law_at
-        from .codegen import check_law
-
         m, g = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
         sizes = (n, n, m, n, n, n, g, pc.shape[1], 2, n, n, m)  # inputs, then outputs
         return check_law(ctrl, probe, lambda q, v, st, qr, vr, ar, gs, _pc, cfg: law_at(
@@ -264,8 +271,6 @@ def _run(
         _refuse(backend, str(exc))
     states, n_gains = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
     has_surface = bool(ctrl.has_surface)
-    from .codegen import gain_rows, state_rows
-
     gains, st0 = gain_rows(ctrl), state_rows(ctrl)
     wrap_i = np.zeros(n, dtype=np.intc) if wrap is None else np.asarray(wrap, dtype=np.intc)
     contiguous = [np.ascontiguousarray(a, dtype=float) for a in (t, q_ref, v_ref, a_ref, q0, v0)]

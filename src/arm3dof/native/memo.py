@@ -8,9 +8,11 @@ the C it produced; a warm process looks the library up by that hash and skips th
 
 The trace key (:func:`trace_key`) is made of
 
-* the memo's format, arm3dof's version, Python's, NumPy's, CasADi's and Pinocchio's;
-* the SHA-256 of every ``*.py`` and ``*.c`` file of the arm3dof package (the generator,
-  the symbolic dynamics, the built-in laws and what they call: any edit re-traces);
+* the memo's format, arm3dof's version, Python's, NumPy's and Pinocchio's, and CasADi's
+  installed files (names, sizes, times: it is not imported for this);
+* the SHA-256 of every ``*.py`` and ``*.c`` file of the parts of arm3dof the generator and
+  the laws can use (:data:`_HASHED`: the native loop's layer and those below it, which is
+  all they may import; any edit there re-traces);
 * the law: its class's module and name and those of its bases; each instance attribute
   but the loop's inputs, by value, and each plain class attribute, by value (what the
   in-process memo of :mod:`.loop` compares); for a class outside arm3dof (a plug-in), the
@@ -25,6 +27,11 @@ The trace key (:func:`trace_key`) is made of
 No key is made (the law is traced, as before) when a part cannot be pinned down: a class
 without a source file (defined in ``python -c`` or a notebook), an instance attribute that
 cannot be compared by value, or a function held by the instance.
+
+Not in the key: what a law reads while it is traced besides its instance, its classes,
+its module's globals and ``ops`` (a file it opens, the environment, the model object beyond
+its structure and inertial parameters). No built-in law reads any; for a plug-in that does,
+the first-sample check below is what catches a change that shows at the first sample.
 
 An entry (``trace-KEY.json`` in :func:`~.cache.cache_dir`, beside the libraries) is trusted
 like them: it is read only when it is a regular file of this user that nobody else can
@@ -90,16 +97,30 @@ def has_unplain(x: Any) -> bool:
     return isinstance(x, tuple) and any(has_unplain(v) for v in x)
 
 
+#: the parts of arm3dof a law and the generator can use: the native loop's layer and those
+#: below it (nothing imports upward: tests/test_layout.py); a plug-in's reference to
+#: another part is fingerprinted by its file (:func:`_kind`)
+_HASHED = ("exceptions.py", "version.py", "util", "theory", "robots", "presets", "outputs",
+           "model", "controllers", "thesis", "native")
+
+
 @functools.lru_cache(maxsize=1)
 def package_digest() -> str:
     """SHA-256 over the relative path and bytes of every ``*.py`` and ``*.c`` file of the
-    arm3dof package (~190 files, a few ms)."""
+    arm3dof parts in :data:`_HASHED` (~110 files, ~0.5 MB: a few ms)."""
+    files: list[str] = []
+    for part in _HASHED:
+        top = _PACKAGE / part
+        if top.is_file():
+            files.append(str(top))
+        for folder, dirs, names in os.walk(top):
+            dirs[:] = [d for d in dirs if d != "__pycache__"]
+            files += [os.path.join(folder, f) for f in names if f.endswith((".py", ".c"))]
     h = hashlib.sha256()
-    files = sorted(p for p in _PACKAGE.rglob("*") if p.suffix in (".py", ".c")
-                   and "__pycache__" not in p.parts and p.is_file())
-    for p in files:
-        h.update(str(p.relative_to(_PACKAGE)).encode() + b"\0")
-        h.update(p.read_bytes())
+    for name in sorted(files):
+        h.update(os.path.relpath(name, _PACKAGE).encode() + b"\0")
+        with open(name, "rb") as f:
+            h.update(f.read())
         h.update(b"\0")
     return h.hexdigest()
 
@@ -110,10 +131,28 @@ def _versions() -> tuple[str, ...]:
     import pinocchio as pin
 
     from ..version import __version__
-    from .build import casadi_version
 
-    return (FORMAT, __version__, sys.version, np.__version__, casadi_version(),
+    return (FORMAT, __version__, sys.version, np.__version__, _casadi(),
             str(getattr(pin, "__version__", "")))
+
+
+def _casadi() -> str:
+    """CasADi as it is installed, without importing it (a warm process need not): the path
+    of its package and the name, size and modification time of its core library, its
+    extension module and its Python files; "" without CasADi."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("casadi")
+    if spec is None or not spec.origin:
+        return ""
+    folder = Path(spec.origin).parent
+    stamps = [str(folder)]
+    with os.scandir(folder) as it:
+        for e in sorted(it, key=lambda e: e.name):
+            if e.name.startswith(("libcasadi.", "_casadi")) or e.name.endswith(".py"):
+                st = e.stat()
+                stamps.append(f"{e.name} {st.st_size} {st.st_mtime_ns}")
+    return "\n".join(stamps)
 
 
 @functools.lru_cache(maxsize=1)
@@ -124,11 +163,14 @@ def _stdlib() -> tuple[str, ...]:
 
 
 def _kind(mod: types.ModuleType) -> str:
-    """``"package"`` (arm3dof: its files are hashed), ``"versioned"`` (the standard library
-    and :data:`_VERSIONED`: their versions are in the key) or ``"other"``."""
+    """``"package"`` (a part of arm3dof in :data:`_HASHED`: its files are hashed),
+    ``"versioned"`` (the standard library and :data:`_VERSIONED`: their versions are in the
+    key) or ``"other"`` (fingerprinted by its file)."""
     name = mod.__name__
-    top = name.split(".")[0]
-    if top == "arm3dof":
+    parts = name.split(".")
+    top = parts[0]
+    if top == "arm3dof" and len(parts) > 1 and (parts[1] in _HASHED
+                                                or f"{parts[1]}.py" in _HASHED):
         return "package"
     if top in _VERSIONED or name in sys.builtin_module_names:
         return "versioned"
