@@ -335,3 +335,13 @@ def test_the_key_covers_the_package_and_versions(monkeypatch):
     assert memo.trace_key(ctrl, 1) != base  # the arm's part
     monkeypatch.setattr(memo, "package_digest", lambda: "another arm3dof")
     assert memo.trace_key(ctrl, 0) != base
+
+
+@pytest.mark.parametrize("robot", ["arm3dof", "ur5", "panda", "double_pendulum", "kinova"])
+def test_the_loops_inertial_parameters_are_the_symbolic_dynamics_bits(robot):
+    """The loop reads the parameters without importing CasADi; they are the same bits as
+    the symbolic dynamics' own (what is folded into the C and what the NumPy path uses)."""
+    from arm3dof.model.symbolic import inertial_params
+
+    model = arm(robot).dyn.model
+    assert loop._inertial_params(model).tobytes() == inertial_params(model).tobytes()

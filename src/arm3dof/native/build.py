@@ -198,7 +198,7 @@ def _compile(source: str, n: int, key: str, work: Path) -> Path:
 
 def _describe(lib: ctypes.CDLL, key: str, n: int) -> str:
     """What is wrong with the loaded ``lib`` for ``key`` on ``n`` joints, or ""."""
-    from .simd import LANES
+    from .interface import LANES
 
     try:
         nv, lanes, size, got = lib.a3_nv, lib.a3_lanes, lib.a3_problem_size, lib.a3_key

@@ -23,7 +23,11 @@ import ctypes
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["PROBLEM", "WORK", "StructSpec", "WorkSpec", "declarations"]
+__all__ = ["LANES", "PROBLEM", "WORK", "StructSpec", "WorkSpec", "declarations"]
+
+#: Runs evaluated together, one lane each (AVX2 holds 4 doubles): the generated C's
+#: ``A3_LANES`` (:mod:`.simd`) and the lane layout Python fills and reads.
+LANES = 4
 
 #: field kinds: (ctypes type, C type)
 _KINDS: dict[str, tuple[Any, str]] = {

@@ -122,14 +122,13 @@ def _memo(ctrl: Controller, *rest: Any) -> Hashable:
     cls = type(ctrl)
     own = tuple(sorted((k, plain(v)) for k, v in vars(ctrl).items()
                        if k not in NOT_CONFIG and not k.startswith("_df")))
+    if has_unplain(own):  # the class attributes kept are plain, ``rest`` is
+        return object()
     klass = tuple((c, tuple(sorted((k, pv) for k, v in vars(c).items()
                                    if not k.startswith("__")
                                    and (pv := plain(v)) is not None and not has_unplain(pv))))
                   for c in cls.__mro__ if c is not object)
-    memo = (cls, own, klass, *rest)  # CasADi's version is the process's: not a part
-    if has_unplain(memo):
-        return object()
-    return memo
+    return (cls, own, klass, *rest)  # CasADi's version is the process's: not a part
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -140,10 +139,21 @@ def _plant_models(plant: Any) -> list[pin.Model] | None:
     return [model] if isinstance(model, pin.Model) else None
 
 
-def _params(models: list[pin.Model]) -> np.ndarray:
-    from ..model.symbolic import inertial_params
+def _inertial_params(model: pin.Model) -> np.ndarray:
+    """:func:`arm3dof.model.symbolic.inertial_params` (the same bits, tested), without
+    importing CasADi with that module: (10 (njoints − 1),), per body mass [kg], centre of
+    mass [m], Ixx, Ixy, Iyy, Ixz, Iyz, Izz about it [kg m^2]."""
+    inertias, rows = model.inertias, []
+    for j in range(1, model.njoints):
+        inert = inertias[j]
+        i3 = np.asarray(inert.inertia)
+        rows.append((inert.mass, *np.asarray(inert.lever), i3[0, 0], i3[0, 1], i3[1, 1],
+                     i3[0, 2], i3[1, 2], i3[2, 2]))
+    return np.array(rows, dtype=float).reshape(-1)
 
-    rows = {id(m): inertial_params(m) for m in models}
+
+def _params(models: list[pin.Model]) -> np.ndarray:
+    rows = {id(m): _inertial_params(m) for m in models}
     return np.ascontiguousarray(np.stack([rows[id(m)] for m in models]))
 
 

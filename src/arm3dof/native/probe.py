@@ -98,7 +98,7 @@ def law_at(lib: ctypes.CDLL, inputs: list[np.ndarray | None], sizes: tuple[int, 
     Raises:
         ValueError: ``lib`` has no ``a3_law`` or its law's sizes differ from ``sizes``.
     """
-    from .simd import LANES
+    from .interface import LANES
 
     try:
         fn, io = lib.a3_law, lib.a3_law_io

@@ -19,10 +19,9 @@ import re
 
 import casadi as ca
 
-__all__ = ["LANES", "emit"]
+from .interface import LANES  # the runs evaluated together (declared with the struct)
 
-#: Runs evaluated together (AVX2 holds 4 doubles).
-LANES = 4
+__all__ = ["LANES", "emit"]
 
 #: vector arithmetic (GCC/Clang vector extensions: one instruction per lane group)
 _ARITH = {ca.OP_ADD: "{a}+{b}", ca.OP_SUB: "{a}-{b}", ca.OP_MUL: "{a}*{b}",
