@@ -202,7 +202,8 @@ def _function(f: Any) -> Any:
     if isinstance(f, property):
         return tuple(_function(g) for g in (f.fget, f.fset, f.fdel))
     if not isinstance(f, types.FunctionType):
-        return None
+        inner = getattr(f, "__wrapped__", None)  # functools.wraps, cache, lru_cache
+        return None if inner is None or inner is f else ("wrapped", _function(inner))
     cells = tuple(_function(c.cell_contents) or plain(c.cell_contents)
                   if c.cell_contents is not f else "self" for c in (f.__closure__ or ()))
     return (f.__module__, f.__qualname__, _code(f.__code__), plain(f.__defaults__),
