@@ -3,8 +3,12 @@ like code.
 
 A library is the generated C (:mod:`arm3dof.native.codegen`) with ``loop.c`` around it,
 compiled once and cached. Its key is the SHA-256 of everything the bytes follow from and
-nothing kept by hand: the generated source, ``loop.c``, the compiler's identity (its
-resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
+nothing kept by hand: the generated source (its SHA-256), ``loop.c``, the compiler's
+identity (its resolved path and ``--version``), the flags and the CPU (:meth:`Builds.key`).
+A warm process need not generate the source to know that hash: the trace memo
+(:mod:`.memo`) keeps it under the hash of what the source follows from, and a library found
+that way runs its law once on the first sample against NumPy before it is used
+(:meth:`Builds.get`'s ``check``; any difference, and the law is traced as before).
 
 Where: :func:`~arm3dof.native.cache.cache_dir` (an absolute ``$ARM3DOF_CACHE``, else
 ``~/.cache/arm3dof``; a private temporary cache when those are empty, relative or could
@@ -97,9 +101,19 @@ def _cpu() -> str:
 
 
 def compiler() -> str | None:
-    """The C compiler (``$CC``, cc, gcc or clang) as a resolved path, or None."""
-    for name in (os.environ.get("CC", ""), "cc", "gcc", "clang"):
-        found = shutil.which(name) if name else None
+    """The C compiler (``$CC``, cc, gcc or clang) as a resolved path, or None (looked up
+    once per ``CC`` and ``PATH``, if the file found is still there)."""
+    found = _compiler(os.environ.get("CC", ""), os.environ.get("PATH", ""))
+    if found is not None and not os.path.isfile(found):
+        _compiler.cache_clear()
+        found = _compiler(os.environ.get("CC", ""), os.environ.get("PATH", ""))
+    return found
+
+
+@functools.lru_cache(maxsize=8)
+def _compiler(cc: str, path: str) -> str | None:
+    for name in (cc, "cc", "gcc", "clang"):
+        found = shutil.which(name, path=path) if name else None
         if found:
             return os.path.realpath(found)
     return None
@@ -184,7 +198,7 @@ def _compile(source: str, n: int, key: str, work: Path) -> Path:
 
 def _describe(lib: ctypes.CDLL, key: str, n: int) -> str:
     """What is wrong with the loaded ``lib`` for ``key`` on ``n`` joints, or ""."""
-    from .simd import LANES
+    from .interface import LANES
 
     try:
         nv, lanes, size, got = lib.a3_nv, lib.a3_lanes, lib.a3_problem_size, lib.a3_key
@@ -221,11 +235,18 @@ class Builds:
 
     @staticmethod
     def key(source: str, n: int) -> str:
-        """The cache key of the loop of ``source`` on ``n`` joints: SHA-256 of the source,
-        ``loop.c``, the compiler's identity, the flags and the CPU."""
+        """The cache key of the loop of ``source`` on ``n`` joints (:meth:`key_of` its
+        SHA-256)."""
+        return Builds.key_of(_sha256(source.encode()), n)
+
+    @staticmethod
+    def key_of(source_sha256: str, n: int) -> str:
+        """The cache key of the loop of the source of SHA-256 ``source_sha256`` on ``n``
+        joints: SHA-256 of that hash, ``loop.c``, the compiler's identity, the flags and
+        the CPU."""
         cc = compiler()
         h = hashlib.sha256()
-        for part in (source.encode(), _driver(), compiler_identity(cc) if cc else "",
+        for part in (source_sha256, _driver(), compiler_identity(cc) if cc else "",
                      *FLAGS, f"-DA3_NV={n}", _cpu()):
             h.update(part.encode() if isinstance(part, str) else part)
             h.update(b"\0")
@@ -236,11 +257,17 @@ class Builds:
         """Where the library of ``key`` is cached (:func:`cache_dir`)."""
         return cache_dir() / f"loop-{key[:32]}.so"
 
-    def get(self, memo: Hashable, source: Callable[[], str], n: int,
-            what: str) -> ctypes.CDLL:
+    def get(self, memo: Hashable, source: Callable[[], str], n: int, what: str,
+            trace: Callable[[], str | None] | None = None,
+            check: Callable[[ctypes.CDLL], str] | None = None) -> ctypes.CDLL:
         """The library of the configuration ``memo``: loaded in this process, or from the
         cache (verified), or generated (``source()``) and compiled now (announced on stderr
         with the time it took; one build at a time per configuration, across threads).
+
+        ``trace()``: the configuration's key across processes (:mod:`.memo`), or None. With
+        one, a library the memo names for it is loaded without calling ``source()`` when
+        ``check(lib)`` finds nothing wrong (it returns why not, "" when all is right); else,
+        and after every ``source()``, the memo is brought up to date once the library is had.
 
         Raises:
             RuntimeError: generating or compiling failed (the message says why; remembered
@@ -261,7 +288,10 @@ class Builds:
                 if memo in self._failed:
                     raise RuntimeError(self._failed[memo])
             try:
-                lib, key = self._obtain(source, n, what)
+                tkey = _guarded(trace)
+                lib, key = self._remembered(tkey, check, n)
+                if lib is None:
+                    lib, key = self._obtain(source, n, what, tkey)
             except RuntimeError as exc:
                 with self._lock:
                     self._failed[memo] = str(exc)
@@ -271,7 +301,51 @@ class Builds:
                 self._libs[key] = lib
             return lib
 
-    def _obtain(self, source: Callable[[], str], n: int, what: str) -> tuple[ctypes.CDLL, str]:
+    def _remembered(self, tkey: str | None, check: Callable[[ctypes.CDLL], str] | None,
+                    n: int) -> tuple[ctypes.CDLL | None, str]:
+        """The library the trace memo names for the trace key ``tkey``, verified and
+        checked, or (None, "") (then the law is traced)."""
+        from . import memo
+
+        hit = memo.lookup(tkey, n) if tkey else None
+        if hit is None or hit[1] > MAX_SOURCE_BYTES:
+            return None, ""
+        key = self.key_of(hit[0], n)
+        with self._lock:
+            lib = self._libs.get(key)
+        if lib is None:
+            lib = _load_cached(self._where(key), key, n)
+        if lib is None:
+            return None, ""
+        try:
+            why = check(lib) if check is not None else ""
+        except Exception as exc:  # noqa: BLE001 - a law's code at the probe: re-trace
+            why = f"{type(exc).__name__}: {exc}"
+        if why:
+            log.info("the cached native loop fails its first-sample check (%s); tracing", why)
+            return None, ""
+        return lib, key
+
+    def _where(self, key: str) -> Path:
+        """:meth:`path`, or the private cache's when a file there is not trustworthy."""
+        path = self.path(key)
+        for p in (path, _sidecar(path)):
+            why = file_reason(p) if os.path.lexists(p) else ""
+            if why:  # a file in our own cache that another user could have written
+                return fallback(str(path.parent), why) / path.name
+        return path
+
+    def _obtain(self, source: Callable[[], str], n: int, what: str,
+                tkey: str | None = None) -> tuple[ctypes.CDLL, str]:
+        lib, key, text = self._traced(source, n, what)
+        if tkey:  # only now: a failed trace or build is never remembered
+            from . import memo
+
+            memo.record(tkey, _sha256(text.encode()), len(text), n)
+        return lib, key
+
+    def _traced(self, source: Callable[[], str], n: int,
+                what: str) -> tuple[ctypes.CDLL, str, str]:
         try:
             text = source()
         except ValueError as exc:  # the law does not trace: nothing to compile
@@ -284,17 +358,12 @@ class Builds:
         key = self.key(text, n)
         with self._lock:
             if key in self._libs:
-                return self._libs[key], key
-        path = self.path(key)
-        for p in (path, _sidecar(path)):
-            why = file_reason(p) if os.path.lexists(p) else ""
-            if why:  # a file in our own cache that another user could have written
-                path = fallback(str(path.parent), why) / path.name
-                break
+                return self._libs[key], key, text
+        path = self._where(key)
         lib = _load_cached(path, key, n)
         if lib is not None:
-            return lib, key
-        return self._build(text, key, n, what, path), key
+            return lib, key, text
+        return self._build(text, key, n, what, path), key, text
 
     def _build(self, text: str, key: str, n: int, what: str, path: Path) -> ctypes.CDLL:
         start = time.monotonic()
@@ -316,6 +385,17 @@ class Builds:
         print(f"arm3dof: native closed loop for {what} compiled in "
               f"{time.monotonic() - start:.1f} s", file=sys.stderr, flush=True)
         return lib
+
+
+def _guarded(trace: Callable[[], str | None] | None) -> str | None:
+    """``trace()``, None when there is none or it raises (the law is then traced)."""
+    if trace is None:
+        return None
+    try:
+        return trace()
+    except Exception as exc:  # noqa: BLE001 - whatever a plug-in's module holds
+        log.info("no trace key (%s: %s)", type(exc).__name__, exc)
+        return None
 
 
 def _sidecar(path: Path) -> Path:

@@ -29,11 +29,12 @@ import numpy as np
 from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
 from .interface import declarations
+from .probe import Probe, check_law, gain_rows, state_rows
 from .simd import LANES, emit, prelude
 from .symbolic_ops import SymbolicOps
 
-__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "control_function", "gain_rows", "generate",
-           "plant_function", "state_rows"]
+__all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "check_law", "control_function", "gain_rows",
+           "generate", "plant_function", "state_rows"]
 
 #: Most instructions of a traced function (law or plant step) that are turned into C: about
 #: 60 bytes of C each, so the generated file stays under ~100 MB (the compiler's budget and
@@ -48,7 +49,8 @@ class LoopCode:
 
     Attributes:
         source: the C text of the closed loop: ``header``, the problem's declarations
-            (:mod:`arm3dof.native.interface`), ``law`` and ``plant``.
+            (:mod:`arm3dof.native.interface`), ``law``, the sizes of its inputs and outputs
+            (``a3_ctrl_io``, which ``loop.c`` reports) and ``plant``.
         header: the includes, ``A3_LANES`` and the lane helpers (:func:`~.simd.prelude`),
             what ``law`` and ``plant`` each need.
         law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring) — with
@@ -197,67 +199,19 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         law = emit(fc, "a3_ctrl")
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
-    source = "\n".join([header, declarations(), law, plant])
+    io = [fc.nnz_in(i) for i in range(fc.n_in())] + [fc.nnz_out(i) for i in range(fc.n_out())]
+    sizes = f"static const int a3_ctrl_io[{len(io)}] = {{{', '.join(map(str, io))}}};\n"
+    source = "\n".join([header, declarations(), law, sizes, plant])
     return LoopCode(source=source, header=header, law=law, plant=plant, n=n,
                     states=len(ctrl.state_names) * n,
                     gains=len(ctrl.gain_names) * n, params=PARAMS_PER_BODY * n,
                     has_surface=bool(ctrl.has_surface))
 
 
-@dataclass(frozen=True)
-class Probe:
-    """One sample the traced law is checked at: the run's first state and reference, the
-    first run's gains and internal state, and the controller model's parameters."""
-
-    q: np.ndarray
-    v: np.ndarray
-    q_ref: np.ndarray
-    v_ref: np.ndarray
-    a_ref: np.ndarray
-    pc: np.ndarray
-
-
 def _check_trace(ctrl: Controller, fc: ca.Function, probe: Probe) -> None:
-    from ..controllers.ops import NumpyOps
-
-    n = ctrl.n
-    gains = {k: ctrl.gains[k][:1] for k in ctrl.gain_names}
-    state0 = ctrl.initial_state()
-    state = {k: np.asarray(state0[k])[:1] for k in ctrl.state_names}
-    q, v = probe.q.reshape(1, n), probe.v.reshape(1, n)
-    u, s, new = ctrl.control(NumpyOps(ctrl.model, 1), gains, state, q, v, probe.q_ref,
-                             probe.v_ref, probe.a_ref)
-    want = [np.asarray(u, float).reshape(-1),
-            np.zeros(n) if s is None else np.asarray(s, float).reshape(-1),
-            np.concatenate([np.asarray(new[k], float).reshape(-1) for k in ctrl.state_names])
-            if ctrl.state_names else np.zeros(0)]
-    st = (np.concatenate([state[k].reshape(-1) for k in ctrl.state_names])
-          if ctrl.state_names else np.zeros(0))
-    got = fc(probe.q, probe.v, st, probe.q_ref, probe.v_ref, probe.a_ref,
-             gain_rows(ctrl)[0], probe.pc, np.array([ctrl.h, ctrl.eps]))
-    for name, w, g in zip(("torque", "sliding variable", "state"), want, got, strict=True):
-        g = np.asarray(g, dtype=float).reshape(-1)
-        ok = np.isclose(g, w, rtol=1e-9, atol=1e-9) | (np.isnan(g) & np.isnan(w))
-        if not ok.all():
-            raise ValueError(f"{ctrl.name}'s law on symbols gives another {name} than on NumPy "
-                             f"({g[~ok][0]:.6g} vs {w[~ok][0]:.6g}); compute with ops' "
-                             "functions only (no float(), math or NumPy of a value)")
-
-
-def gain_rows(ctrl: Controller) -> np.ndarray:
-    """The gains as the loop reads them: (B, len(gain_names) n), gain after gain."""
-    return np.ascontiguousarray(np.concatenate([ctrl.gains[g] for g in ctrl.gain_names],
-                                               axis=1)) if ctrl.gain_names \
-        else np.zeros((ctrl.batch, 0))
-
-
-def state_rows(ctrl: Controller) -> np.ndarray:
-    """The law's initial state as the loop reads it: (B, m n)."""
-    st = ctrl.initial_state()
-    if not ctrl.state_names:
-        return np.zeros((ctrl.batch, 0))
-    return np.ascontiguousarray(np.concatenate(
-        [np.broadcast_to(st[k], (ctrl.batch, ctrl.n)) for k in ctrl.state_names], axis=1))
+    why = check_law(ctrl, probe, lambda *args: fc(*args))
+    if why:
+        raise ValueError(why)
 
 
 def control_function(ctrl: Controller, structure: Structure, pc_const: np.ndarray | None = None,

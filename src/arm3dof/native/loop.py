@@ -23,6 +23,7 @@ same inputs give the same bytes.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 from collections.abc import Hashable
 from dataclasses import dataclass
@@ -33,8 +34,10 @@ import pinocchio as pin
 
 from ..controllers.base import Controller
 from ..exceptions import ConfigError
-from .build import Builds, casadi_version, compiler, enabled
+from .build import Builds, compiler, enabled
 from .interface import PROBLEM
+from .memo import NOT_CONFIG, has_unplain, plain
+from .probe import Probe, check_law, gain_rows, law_at, state_rows
 
 __all__ = ["BUILDS", "LoopOutput", "attempt", "closed_loop", "cores"]
 
@@ -72,48 +75,38 @@ class LoopOutput:
 
 
 def _signature(model: pin.Model) -> str:
-    """The kinematic structure of ``model`` (everything but the inertias), as text."""
-    parts = [repr(np.asarray(model.gravity.linear).tolist())]
+    """The kinematic structure of ``model`` (everything the symbolic dynamics read but the
+    inertias: gravity, each joint's parent, kind, axis and placement, nq, nv and the
+    armature, which they refuse unless zero), as the SHA-256 of its bytes."""
+    h = hashlib.sha256(f"{model.nq} {model.nv}".encode())
+    for x in (model.gravity.linear, model.armature):
+        h.update(np.ascontiguousarray(x, dtype=float).tobytes())
     for j in range(1, model.njoints):
         jm = model.joints[j]
         kind = jm.shortname()
-        axis = (np.asarray(jm.extract().axis).tolist()
-                if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned") else [])
-        pl = model.jointPlacements[j]
-        rot, pos = np.asarray(pl.rotation).tolist(), np.asarray(pl.translation).tolist()
-        parts.append(f"{model.parents[j]} {kind} {axis!r} {rot!r} {pos!r}")
-    return "\n".join(parts)
+        h.update(f"\0{model.parents[j]} {kind}\0".encode())
+        if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            h.update(np.ascontiguousarray(jm.extract().axis, dtype=float).tobytes())
+        h.update(np.ascontiguousarray(model.jointPlacements[j].homogeneous, dtype=float)
+                 .tobytes())
+    return h.hexdigest()
 
 
-def _structure(model: pin.Model) -> Any:
-    from ..model.symbolic import Structure
+def _structure(model: pin.Model, sig: str | None = None) -> Any:
+    """The symbolic dynamics of ``model`` (of signature ``sig``, None: computed here),
+    made once per signature.
 
-    sig = _signature(model)
+    Raises:
+        ValueError: the symbolic dynamics do not support ``model`` (or CasADi is missing).
+    """
+    sig = _signature(model) if sig is None else sig
     if sig not in _structures:
+        try:
+            from ..model.symbolic import Structure
+        except ImportError as exc:
+            raise ValueError(str(exc)) from None
         _structures[sig] = Structure(model)
     return _structures[sig]
-
-
-#: instance attributes that are inputs of the loop or not part of the law
-_NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
-_UNPLAIN = object()
-
-
-def _plain(x: Any) -> Any:
-    """``x`` as a hashable memo part, :data:`_UNPLAIN` for a value that cannot be compared
-    by value (an object of its own), None for what cannot shape a law (functions, ...)."""
-    if isinstance(x, np.ndarray):
-        return (x.dtype.str, x.shape, x.tobytes())
-    if x is None or isinstance(x, bool | int | float | str | bytes | np.generic):
-        return x
-    if isinstance(x, tuple | list | frozenset | set):
-        return tuple(_plain(v) for v in (sorted(x, key=repr) if isinstance(x, set | frozenset)
-                                         else x))
-    if isinstance(x, dict):
-        return tuple(sorted((str(k), _plain(v)) for k, v in x.items()))
-    if callable(x) or isinstance(x, type):
-        return None
-    return _UNPLAIN
 
 
 def _memo(ctrl: Controller, *rest: Any) -> Hashable:
@@ -122,26 +115,20 @@ def _memo(ctrl: Controller, *rest: Any) -> Hashable:
     classes (values; methods and descriptors are the class's code), and ``rest``. Within one
     process a class's code does not change (a law monkeypatched at run time is the
     exception: the memo would not see it), so the tracing, 0.2-0.8 s, is done once per
-    configuration and process; across processes the key is the hash of the generated
-    source. An instance attribute that cannot be compared by value makes the memo unique
+    configuration and process; across processes the trace memo (:mod:`.memo`) names the
+    generated source's hash, and the library is checked on the first sample. An instance
+    attribute that cannot be compared by value makes the memo unique
     (traced every time)."""
     cls = type(ctrl)
-    own = tuple(sorted((k, _plain(v)) for k, v in vars(ctrl).items()
-                       if k not in _NOT_CONFIG and not k.startswith("_df")))
+    own = tuple(sorted((k, plain(v)) for k, v in vars(ctrl).items()
+                       if k not in NOT_CONFIG and not k.startswith("_df")))
+    if has_unplain(own):  # the class attributes kept are plain, ``rest`` is
+        return object()
     klass = tuple((c, tuple(sorted((k, pv) for k, v in vars(c).items()
                                    if not k.startswith("__")
-                                   and (pv := _plain(v)) is not None and not _has_unplain(pv))))
+                                   and (pv := plain(v)) is not None and not has_unplain(pv))))
                   for c in cls.__mro__ if c is not object)
-    memo = (cls, own, klass, casadi_version(), *rest)
-    if _has_unplain(memo):
-        return object()
-    return memo
-
-
-def _has_unplain(x: Any) -> bool:
-    if x is _UNPLAIN:
-        return True
-    return isinstance(x, tuple) and any(_has_unplain(v) for v in x)
+    return (cls, own, klass, *rest)  # CasADi's version is the process's: not a part
 
 
 def _plant_models(plant: Any) -> list[pin.Model] | None:
@@ -152,10 +139,21 @@ def _plant_models(plant: Any) -> list[pin.Model] | None:
     return [model] if isinstance(model, pin.Model) else None
 
 
-def _params(models: list[pin.Model]) -> np.ndarray:
-    from ..model.symbolic import inertial_params
+def _inertial_params(model: pin.Model) -> np.ndarray:
+    """:func:`arm3dof.model.symbolic.inertial_params` (the same bits, tested), without
+    importing CasADi with that module: (10 (njoints − 1),), per body mass [kg], centre of
+    mass [m], Ixx, Ixy, Iyy, Ixz, Iyz, Izz about it [kg m^2]."""
+    inertias, rows = model.inertias, []
+    for j in range(1, model.njoints):
+        inert = inertias[j]
+        i3 = np.asarray(inert.inertia)
+        rows.append((inert.mass, *np.asarray(inert.lever), i3[0, 0], i3[0, 1], i3[1, 1],
+                     i3[0, 2], i3[1, 2], i3[2, 2]))
+    return np.array(rows, dtype=float).reshape(-1)
 
-    rows = {id(m): inertial_params(m) for m in models}
+
+def _params(models: list[pin.Model]) -> np.ndarray:
+    rows = {id(m): _inertial_params(m) for m in models}
     return np.ascontiguousarray(np.stack([rows[id(m)] for m in models]))
 
 
@@ -237,18 +235,15 @@ def _run(
     models = _plant_models(plant)
     if models is None:
         _refuse(backend, f"a plant of type {type(plant).__name__}")
-    try:
-        structure = _structure(ctrl.model.model)
-        sig = _signature(ctrl.model.model)
-    except (ValueError, ImportError) as exc:
-        _refuse(backend, str(exc))
-    if any(_signature(m) != sig for m in dict.fromkeys(models)):
+    cm = ctrl.model.model
+    sig = _signature(cm)  # the symbolic dynamics are made only to trace (source())
+    if any(m is not cm and _signature(m) != sig for m in dict.fromkeys(models)):
         _refuse(backend, "a plant model's kinematics differ from the controller model's")
     batch, n, steps = ctrl.batch, ctrl.n, t.size
     fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
     eps = eps if smooth else 1.0  # the sign law has no boundary layer
-    pc = _params([ctrl.model.model])
-    pp = _params(models)
+    pc = _params([cm])
+    pp = pc if all(m is cm for m in models) else _params(models)
     if pp.shape[0] not in (1, batch):
         raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
     one_plant = len({id(m) for m in models}) == 1
@@ -258,22 +253,34 @@ def _run(
     fixed = np.where(np.all(pp == 0.0, axis=0), 0.0, np.nan)
     memo = _memo(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes())
 
-    def source() -> str:
-        from .codegen import Probe, generate
+    probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
 
-        probe = Probe(q0[0], v0[0], q_ref[0], v_ref[0], a_ref[0], pc[0])
+    def source() -> str:
+        structure = _structure(cm, sig)
+        from .codegen import generate
+
         return generate(ctrl, structure, smooth, eps, pc_const=pc[0], pp_const=fixed,
                         probe=probe).source
 
+    def trace() -> str | None:
+        from .memo import trace_key
+
+        return trace_key(ctrl, sig, smooth, eps, pc.tobytes(), fixed.tobytes(), n)
+
+    def check(lib: ctypes.CDLL) -> str:
+        """The library's law on the first sample against NumPy (as the trace is checked)."""
+        m, g = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
+        sizes = (n, n, m, n, n, n, g, pc.shape[1], 2, n, n, m)  # inputs, then outputs
+        return check_law(ctrl, probe, lambda q, v, st, qr, vr, ar, gs, _pc, cfg: law_at(
+            lib, [q, v, st, qr, vr, ar, gs, None, cfg], sizes))  # pc baked in, as below
+
     what = f"{ctrl.name} on this {n}-joint arm"
     try:
-        lib = BUILDS.get(memo, source, n, what)
+        lib = BUILDS.get(memo, source, n, what, trace, check)
     except (RuntimeError, ValueError) as exc:  # it does not trace, or did not compile
         _refuse(backend, str(exc))
     states, n_gains = len(ctrl.state_names) * n, len(ctrl.gain_names) * n
     has_surface = bool(ctrl.has_surface)
-    from .codegen import gain_rows, state_rows
-
     gains, st0 = gain_rows(ctrl), state_rows(ctrl)
     wrap_i = np.zeros(n, dtype=np.intc) if wrap is None else np.asarray(wrap, dtype=np.intc)
     contiguous = [np.ascontiguousarray(a, dtype=float) for a in (t, q_ref, v_ref, a_ref, q0, v0)]
