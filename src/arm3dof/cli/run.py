@@ -4,6 +4,8 @@ metrics, write the run directory (:func:`arm3dof.studies.experiment.write_run`).
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import sys
 import time
 from pathlib import Path
@@ -37,6 +39,20 @@ if TYPE_CHECKING:
 __all__ = ["add_parsers"]
 
 
+_FREEZE_REGISTERED = False
+
+
+def _freeze_at_exit() -> None:
+    """At the interpreter's exit, the garbage collector's passes over every object left
+    (matplotlib's modules, the figures' artists) cost a fifth of a second: frozen by an
+    exit handler (:func:`gc.freeze`), they are left to the process's end. Nothing is lost:
+    the run's files are closed when written, the streams flushed at exit as before."""
+    global _FREEZE_REGISTERED
+    if not _FREEZE_REGISTERED:
+        atexit.register(gc.freeze)
+        _FREEZE_REGISTERED = True
+
+
 def _run(args: argparse.Namespace, compare: bool) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
@@ -45,6 +61,7 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     from ..studies import experiment
     from .tables import metrics_table, oscillation_table, reported_comparison
 
+    _freeze_at_exit()
     robot = load_robot_from(args)
     model = load_model_from(args, robot)
     scenario = load_scenario_from(args, args.scenario)
