@@ -343,6 +343,31 @@ def test_a_scene_file_starts_no_server_and_matches_the_servers_bytes(tmp_path: P
     assert here == served
 
 
+def test_a_scene_file_imports_none_of_meshcats_server_and_meshcat_still_imports_whole():
+    """meshcat's visualizer (ZeroMQ, IPython, tornado) is not imported for a file; a later
+    ``import meshcat`` gets the whole package, with the modules the scene imported."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import numpy as np
+from arm3dof.robots import load_robot
+from arm3dof.viz.scene import SceneTrack, build_scene_html
+t = np.arange(3) * 0.1
+html = build_scene_html(load_robot("arm3dof"), t, [SceneTrack("a", np.zeros((3, 3)))])
+heavy = sorted(m for m in ("IPython", "zmq", "tornado", "meshcat.visualizer",
+                           "meshcat.servers.zmqserver") if m in sys.modules)
+print("heavy", heavy, "meshcat" in sys.modules)
+geometry = sys.modules["meshcat.geometry"]
+import meshcat
+print("whole", hasattr(meshcat, "Visualizer"), meshcat.geometry is geometry)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == ["heavy [] False", "whole True True"]
+
+
 def test_in_process_error_writes_nothing(tmp_path: Path, arm, monkeypatch):
     rec = _Recorder(monkeypatch)
     out = tmp_path / "s.html"

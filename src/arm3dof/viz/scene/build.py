@@ -21,7 +21,7 @@ from .geometry import load_meshes
 from .inputs import SceneTrack, _bounded_fps, _validate, frame_indices
 from .page import _finish_html
 from .poses import _SceneData
-from .server import _import_meshcat, _render_with_meshcat
+from .server import _render_with_meshcat, meshcat_parts
 from .style import track_colors
 
 __all__ = ["DEFAULT_FPS", "DEFAULT_PRECISION", "build_scene", "build_scene_html",
@@ -63,7 +63,8 @@ def _prepare(robot: Robot, t: np.ndarray, tracks: Sequence[SceneTrack],
     rel = _check_precision(precision)
     fps = _bounded_fps(t_arr, fps, len(track_list) * (1 if q_ref_arr is None else 2),
                        robot.nv)
-    _import_meshcat()
+    import meshcat.geometry  # noqa: F401  (a missing meshcat fails here, before the work)
+
     idx = frame_indices(t_arr, fps)
     meshes = load_meshes(robot.visuals)
     scene = _SceneData.compute(robot, t_arr, idx, track_list, q_ref_arr, spacing, meshes)
@@ -113,10 +114,11 @@ def build_scene(
 ) -> Scene:
     """The scene of :func:`write_scene_html` as a :class:`Scene` (arguments as there): in a
     notebook it shows itself; ``scene.save(path)`` writes it."""
-    commands, meta = _prepare(robot, t, tracks, q_ref, fps, title, autoplay=autoplay,
-                              loop=loop, spacing=spacing, speed=speed, precision=precision,
-                              compact_meshes=compact_meshes)
-    raw_html = _render_with_meshcat(commands)
+    with meshcat_parts():  # a file needs none of meshcat's server, nor IPython
+        commands, meta = _prepare(robot, t, tracks, q_ref, fps, title, autoplay=autoplay,
+                                  loop=loop, spacing=spacing, speed=speed,
+                                  precision=precision, compact_meshes=compact_meshes)
+        raw_html = _render_with_meshcat(commands)
     meta["keyframes"] = commands.keyframes
     return Scene(_finish_html(raw_html, meta))
 

@@ -1,16 +1,22 @@
 """The meshcat server session: ``meshcat.Visualizer()`` starts a local ZeroMQ/HTTP server
 process, which is stopped in a ``finally`` (also when something fails half-way), and the
-scene's commands rendered to meshcat's static HTML — by meshcat's own command handler called
-in this process (no server process to start for a file), or by a server process."""
+scene's commands rendered to meshcat's static HTML — in this process, by meshcat's command
+objects and scene tree kept as its server keeps them (:class:`_StaticWindow`: no server
+process to start for a file, and none of the modules a server needs,
+:func:`meshcat_parts`), or by a server process."""
 
 from __future__ import annotations
 
+import base64
 import contextlib
+import importlib.util
 import io
 import logging
 import subprocess
+import sys
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .bridge import LOOPBACK
@@ -24,6 +30,8 @@ logger = logging.getLogger(__name__)
 
 #: Seconds to wait for one reply of the meshcat server before giving up.
 SERVER_TIMEOUT_S = 60.0
+#: Marks the stand-in package of :func:`meshcat_parts`.
+_HOLLOW = "_arm3dof_parts_only"
 
 
 # --------------------------------------------------------------------------- meshcat server
@@ -31,7 +39,11 @@ SERVER_TIMEOUT_S = 60.0
 
 def _import_meshcat() -> Any:
     """Import meshcat (lazily: it pulls in IPython), without the DeprecationWarning its
-    server module raises on import with pyzmq >= 17."""
+    server module raises on import with pyzmq >= 17; also inside :func:`meshcat_parts`
+    (its ``__init__`` run then)."""
+    pkg = sys.modules.get("meshcat")
+    if pkg is not None and getattr(pkg, _HOLLOW, False):
+        del sys.modules["meshcat"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat
@@ -42,8 +54,6 @@ def _import_meshcat() -> Any:
 def _spawn_bridge(host: str) -> tuple[subprocess.Popen[bytes], str]:
     """Start the server process (:mod:`.bridge`) listening on ``host``; its ZeroMQ URL."""
     import os
-    import sys
-    from pathlib import Path
 
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[3])  # the directory holding arm3dof/
@@ -132,62 +142,176 @@ def _meshcat_session() -> Iterator[Any]:
         _stop_visualizer(vis)
 
 
-class _Reply:
-    """Stands for the server's ZeroMQ reply socket: keeps the last reply."""
+@contextlib.contextmanager
+def meshcat_parts() -> Iterator[None]:
+    """Within: meshcat's pure-Python modules (``meshcat.geometry``, ``.animation``,
+    ``.commands``, ``.path``, ``.servers.tree``) import without its package's
+    ``__init__``, which imports its visualizer and with it ZeroMQ, IPython, PIL and tornado
+    (a quarter of a second) that a scene file does not use.
 
-    def __init__(self) -> None:
-        self.data = b""
+    The package stands in :data:`sys.modules` as an empty module of its own path while
+    inside, and is removed after: a later ``import meshcat`` runs its ``__init__`` then,
+    and finds the modules imported here as its own. Nothing is done when meshcat is imported
+    already (or cannot be found: it fails where it is imported)."""
+    if "meshcat" in sys.modules:
+        yield
+        return
+    spec = importlib.util.find_spec("meshcat")
+    if spec is None or spec.submodule_search_locations is None:
+        yield
+        return
+    pkg = importlib.util.module_from_spec(spec)
+    setattr(pkg, _HOLLOW, True)
+    sys.modules["meshcat"] = pkg
+    try:
+        yield
+    finally:
+        if sys.modules.get("meshcat") is pkg:
+            del sys.modules["meshcat"]
 
-    def send(self, data: bytes) -> None:
-        self.data = data
+
+def _viewer_js() -> str:
+    """meshcat's viewer, ``viewer/dist/main.min.js``, as its server reads it."""
+    import meshcat.servers.tree as tree
+
+    root = Path(tree.__file__).resolve().parent.parent / "viewer" / "dist" / "main.min.js"
+    with open(root, encoding="utf-8") as f:
+        return f.read()
 
 
-class _InProcessWindow:
-    """meshcat's viewer window, with the server's own command handler called in this
-    process instead of over ZeroMQ: the scene tree and the static HTML are meshcat's, made
-    by meshcat's code, without starting (and waiting for) a server process.
+#: meshcat's static page (``ZMQWebSocketBridge.handle_zmq``'s ``get_scene`` in meshcat
+#: 0.3.2), its replay of the commands and its viewer inlined.
+_STATIC_HTML = """
+                <!DOCTYPE html>
+                <html>
+                    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+                    <body>
+                        <div id="meshcat-pane">
+                        </div>
+                        <script>
+                            {mainminjs}
+                        </script>
+                        <script>
+                            var viewer = new MeshCat.Viewer({pane});
+                            {commands}
+                        </script>
+                         <style>
+                            body {{margin: 0; }}
+                            #meshcat-pane {{
+                                width: 100vw;
+                                height: 100vh;
+                                overflow: hidden;
+                            }}
+                        </style>
+                        <script id="embedded-json"></script>
+                    </body>
+                </html>
+            """
+_PANE_JS = 'document.getElementById("meshcat-pane")'
 
-    A :class:`meshcat.Visualizer` built on it sends each command as the ZeroMQ window
-    does (type, path, msgpack payload); the handler keeps it in its scene tree and answers
-    ``get_scene`` with the static HTML.
+_COMMAND_JS = """
+fetch("data:application/octet-binary;base64,{}")
+    .then(res => res.arrayBuffer())
+    .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));
     """
+
+
+class _StaticWindow:
+    """Stands for meshcat's server in this process: keeps each command in meshcat's scene
+    tree as the server's handler does, and writes the server's static page. The same
+    commands give the same bytes as a server process (tests/test_scene.py), without its
+    sockets, its web server or the modules they need."""
 
     def __init__(self) -> None:
         from meshcat.servers.tree import SceneTree
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-        # the handler's state only: no sockets, no web server, no port
-        bridge = ZMQWebSocketBridge.__new__(ZMQWebSocketBridge)
-        bridge.tree = SceneTree()
-        bridge.websocket_pool = set()
-        self._reply = _Reply()
-        bridge.zmq_socket = self._reply
-        self._bridge = bridge
-
-    def _call(self, frames: list[bytes]) -> bytes:
-        self._bridge.handle_zmq(frames)
-        return self._reply.data
+        self.tree = SceneTree()
 
     def send(self, command: Any) -> None:
         import umsgpack
+        from meshcat.servers.tree import SceneTree, find_node
 
         data = command.lower()
-        reply = self._call([data["type"].encode("utf-8"), data["path"].encode("utf-8"),
-                            umsgpack.packb(data)])
-        if reply != b"ok":
-            raise RuntimeError(f"meshcat's handler refused a {data['type']} command: "
-                               f"{reply[:200]!r}")
+        cmd = data["type"]
+        path = [p for p in str(data["path"]).split("/") if p]
+        packed = umsgpack.packb(data)
+        if cmd == "delete":
+            if not path:
+                self.tree = SceneTree()
+            else:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            return
+        node = find_node(self.tree, path)
+        if cmd == "set_transform":
+            node.transform = packed
+        elif cmd == "set_object":
+            node.object = packed
+            node.properties = []
+        elif cmd == "set_property":
+            node.properties.append(packed)
+        elif cmd == "set_animation":
+            node.animation = packed
+        else:
+            raise RuntimeError(f"a scene sends no {cmd!r} command")
 
     def get_scene(self) -> str:
-        return self._call([b"get_scene"]).decode("utf-8")
+        from meshcat.servers.tree import walk
+
+        parts = []
+        for node in walk(self.tree):
+            blobs = [node.object, *node.properties, node.transform, node.animation]
+            parts += [_COMMAND_JS.format(base64.b64encode(b).decode("ascii"))
+                      for b in blobs if b is not None]
+        return _STATIC_HTML.format(mainminjs=_viewer_js(), pane=_PANE_JS,
+                                   commands="".join(parts))
+
+
+class _StaticVisualizer:
+    """What a scene uses of ``meshcat.Visualizer`` (a path into the tree, ``set_object``,
+    ``set_transform``, ``set_property``, ``set_animation``, ``static_html``), sending
+    meshcat's own command objects to a :class:`_StaticWindow`."""
+
+    __slots__ = ("path", "window")
+
+    def __init__(self, window: _StaticWindow, path: Any = None) -> None:
+        from meshcat.path import Path as MeshcatPath
+
+        self.window = window
+        self.path = MeshcatPath(("meshcat",)) if path is None else path
+
+    def __getitem__(self, path: str) -> _StaticVisualizer:
+        return _StaticVisualizer(self.window, self.path.append(path))
+
+    def set_object(self, geometry: Any, material: Any = None) -> None:
+        from meshcat.commands import SetObject
+
+        self.window.send(SetObject(geometry, material, self.path))
+
+    def set_transform(self, matrix: Any) -> None:
+        from meshcat.commands import SetTransform
+
+        self.window.send(SetTransform(matrix, self.path))
+
+    def set_property(self, key: str, value: Any) -> None:
+        from meshcat.commands import SetProperty
+
+        self.window.send(SetProperty(key, value, self.path))
+
+    def set_animation(self, animation: Any, play: bool = True, repetitions: float = 1) -> None:
+        from meshcat.commands import SetAnimation
+
+        self.window.send(SetAnimation(animation, play=play, repetitions=repetitions))
+
+    def static_html(self) -> str:
+        return self.window.get_scene()
 
 
 def _render_in_process(commands: _SceneCommands) -> str:
-    """The static HTML of the commands, made by meshcat's handler in this process."""
-    meshcat = _import_meshcat()
+    """The static HTML of the commands, made in this process (:class:`_StaticWindow`)."""
     from .geometry import deterministic_uuids
 
-    vis = meshcat.Visualizer(window=_InProcessWindow())
+    vis = _StaticVisualizer(_StaticWindow())
     with deterministic_uuids():
         commands.send(vis)
         text: str = vis.static_html()
@@ -207,7 +331,7 @@ def _render_with_server(commands: _SceneCommands) -> str:
 def _render_with_meshcat(commands: _SceneCommands) -> str:
     """meshcat's static HTML of the commands (the objects' uuids numbered: the same scene
     gives the same bytes): made in this process; from a server process only if this
-    meshcat's handler does not work that way (its layout changed)."""
+    meshcat's modules do not work that way (their layout changed)."""
     try:
         return _render_in_process(commands)
     except (AttributeError, TypeError, ImportError) as exc:
