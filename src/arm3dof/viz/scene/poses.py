@@ -59,6 +59,56 @@ def _aabb_corners(visual: Visual, meshes: Mapping[Path, LoadedMesh | None]) -> n
     return lo + sel * (hi - lo)  # (8, 3)
 
 
+def _quaternions(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(x, y, z, w)`` of rotation matrices ``rot`` (..., 3, 3): the
+    branches and the arithmetic of Eigen's conversion (what ``pin.Quaternion(R)`` gives),
+    for all at once."""
+    m = rot.reshape(-1, 3, 3)
+    q = np.empty((m.shape[0], 4))
+    trace = m[:, 0, 0] + (m[:, 1, 1] + m[:, 2, 2])  # Eigen's order: the same bits
+    pos = trace > 0
+    if pos.any():
+        a = m[pos]
+        t = np.sqrt(trace[pos] + 1.0)
+        w = 0.5 * t
+        t = 0.5 / t
+        q[pos] = np.stack([(a[:, 2, 1] - a[:, 1, 2]) * t, (a[:, 0, 2] - a[:, 2, 0]) * t,
+                           (a[:, 1, 0] - a[:, 0, 1]) * t, w], axis=1)
+    d = m[:, [0, 1, 2], [0, 1, 2]]
+    first = np.where(d[:, 1] > d[:, 0], 1, 0)
+    first = np.where(d[:, 2] > d[np.arange(d.shape[0]), first], 2, first)
+    for i in range(3):
+        sel = ~pos & (first == i)
+        if not sel.any():
+            continue
+        j, k = (i + 1) % 3, (i + 2) % 3
+        a = m[sel]
+        t = np.sqrt(a[:, i, i] - a[:, j, j] - a[:, k, k] + 1.0)
+        qi = 0.5 * t
+        t = 0.5 / t
+        out = np.empty((a.shape[0], 4))
+        out[:, i] = qi
+        out[:, 3] = (a[:, k, j] - a[:, j, k]) * t
+        out[:, j] = (a[:, j, i] + a[:, i, j]) * t
+        out[:, k] = (a[:, k, i] + a[:, i, k]) * t
+        q[sel] = out
+    return q.reshape(*rot.shape[:-2], 4)
+
+
+def _same_hemisphere(quat: np.ndarray) -> None:
+    """Flip quaternions (K, n, 4) in place so that consecutive ones lie in the same
+    hemisphere (a smooth interpolation): each is flipped when its dot product with the one
+    before, as kept, is negative."""
+    dots = np.sum(quat[1:] * quat[:-1], axis=2)  # (K - 1, n), before any flip
+    if np.all(dots != 0):  # then a frame's sign is the parity of the negative dots so far
+        flipped = np.cumsum(dots < 0, axis=0) % 2 == 1
+        quat[1:][flipped] *= -1.0
+        return
+    for k in range(1, quat.shape[0]):  # a zero product: frame by frame
+        flip = np.sum(quat[k] * quat[k - 1], axis=1) < 0
+        quat[k, flip] *= -1.0
+
+
 @dataclass
 class _Poses:
     """World poses of one arm over the frames (in the arm's own frame)."""
@@ -104,30 +154,28 @@ class _SceneData:
 
         def poses(q_all: np.ndarray) -> _Poses:
             data = model.createData()
-            k_n = idx.size
-            pos = np.zeros((k_n, model.njoints, 3))
-            quat = np.zeros((k_n, model.njoints, 4))
-            quat[:, :, 3] = 1.0
+            k_n, n_j = idx.size, model.njoints
+            frames = np.zeros((k_n, n_j, 4, 4))  # oMi of every joint at every frame
+            frames[:, 0] = np.eye(4)
             tool = np.zeros((k_n, 3))
-            pts = []
-            for k, i in enumerate(idx):
+            for k, i in enumerate(idx):  # Pinocchio's kinematics, frame by frame
                 pin.forwardKinematics(model, data, q_all[i])
-                for j in range(1, model.njoints):
-                    m = data.oMi[j]
-                    pos[k, j] = m.translation
-                    quat[k, j] = pin.Quaternion(m.rotation).coeffs()
+                oMi = data.oMi
+                for j in range(1, n_j):
+                    frames[k, j] = oMi[j].homogeneous
                 if tool_id is not None:
                     tool[k] = pin.updateFramePlacement(model, data, tool_id).translation
-                else:
-                    tool[k] = data.oMi[model.njoints - 1].translation
-                for j, place, cs in corners:
-                    h = data.oMi[j].homogeneous @ place
-                    pts.append(cs @ h[:3, :3].T + h[:3, 3])
-            # keep consecutive quaternions in the same hemisphere (smooth interpolation)
-            for k in range(1, k_n):
-                flip = np.sum(quat[k] * quat[k - 1], axis=1) < 0
-                quat[k, flip] *= -1.0
-            all_pts = np.concatenate([np.concatenate(pts), pos[:, 1:].reshape(-1, 3), tool])
+            if tool_id is None:
+                tool = frames[:, n_j - 1, :3, 3].copy()
+            pos = frames[:, :, :3, 3].copy()
+            quat = _quaternions(frames[:, :, :3, :3])
+            quat[:, 0] = (0.0, 0.0, 0.0, 1.0)
+            _same_hemisphere(quat)
+            pts = [np.matmul(cs, np.swapaxes(h[:, :3, :3], 1, 2)) + h[:, None, :3, 3]
+                   for j, place, cs in corners
+                   for h in [np.matmul(frames[:, j], place)]]
+            all_pts = np.concatenate([p.reshape(-1, 3) for p in pts]
+                                     + [pos[:, 1:].reshape(-1, 3), tool])
             return _Poses(pos=pos, quat=quat, tool=tool, points=all_pts)
 
         arms = [poses(tr.q) for tr in tracks]
