@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from arm3dof.viz import plots
 from arm3dof.viz.plots.joints import FIGURES, _per_joint_figure
+from arm3dof.viz.plots.marks import inset_of
 from test_plots import make_result, three
 
 
@@ -108,8 +109,8 @@ def test_a_recycled_figure_draws_the_same_pixels(case: str):
         fresh = _per_joint_figure(runs, **FIGURES[name], joint=None, **marks)
         prev = _per_joint_figure(runs, **FIGURES[name], joint=None, **marks, reuse=prev)
         assert len(prev.axes) == len(fresh.axes)
-        assert [len(ax.child_axes) for ax in prev.axes] == [len(ax.child_axes)
-                                                           for ax in fresh.axes]
+        assert [inset_of(ax) is None for ax in prev.axes] == [inset_of(ax) is None
+                                                             for ax in fresh.axes]
         assert np.array_equal(_pixels(prev), _pixels(fresh)), name
 
 

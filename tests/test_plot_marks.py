@@ -15,6 +15,7 @@ from matplotlib.patches import Rectangle
 
 from arm3dof.model.perturbations import Pulse
 from arm3dof.viz import plots
+from arm3dof.viz.plots.marks import inset_of
 from arm3dof.viz.plots.window import _nice_ceil, settle_end, transient_window
 from test_plots import make_result, three
 
@@ -54,8 +55,9 @@ def test_zoomed_axes_and_inset_with_the_whole_run():
     for ax in fig.axes:
         lo, hi = ax.get_xlim()
         assert hi == pytest.approx(z[1]) and lo < 0.0  # t = 0 is off the left spine
-        (ins,) = ax.child_axes
-        assert ins.get_xlim() == pytest.approx((0.0, 10.0))
+        ins = inset_of(ax)
+        assert ins is not None and ins in ax.artists and ins not in ax.child_axes
+        assert ins.xlim == pytest.approx((0.0, 10.0))
         assert len(ins.lines) == len(ax.lines)  # the same curves, whole run
         assert np.max(ins.lines[0].get_xdata()) == pytest.approx(10.0)
     assert len(fig.axes) == 3  # insets are children, not figure axes
@@ -67,9 +69,9 @@ def test_inset_covers_no_data():
                 plots.plot_overview(three(7))):
         fig.canvas.draw()
         for ax in fig.axes:
-            if not ax.child_axes:
+            if inset_of(ax) is None:
                 continue
-            box = ax.child_axes[0].get_window_extent()
+            box = inset_of(ax).get_window_extent()
             to_px = ax.transData
             for ln in ax.lines:
                 xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
@@ -83,7 +85,7 @@ def test_zoom_off_explicit_and_bad():
     runs = three()
     full = plots.plot_errors(runs, zoom=None)
     assert full.axes[0].get_xlim()[1] == pytest.approx(10.0)
-    assert all(not ax.child_axes for ax in full.axes)
+    assert all(inset_of(ax) is None for ax in full.axes)
     assert "first" not in full.get_suptitle()
     part = plots.plot_errors(runs, zoom=(2.0, 4.0))
     assert part.axes[0].get_xlim()[1] == pytest.approx(4.0)
@@ -98,7 +100,7 @@ def test_no_zoom_when_the_transient_is_most_of_the_run():
     slow = {"PID": make_result("PID", tau=2.5), "SMC": make_result("SMC", tau=2.0)}
     assert transient_window(slow, 0) is None
     fig = plots.plot_positions(slow)
-    assert fig.axes[0].get_xlim()[1] == pytest.approx(10.0) and not fig.axes[0].child_axes
+    assert fig.axes[0].get_xlim()[1] == pytest.approx(10.0) and inset_of(fig.axes[0]) is None
 
 
 def test_zoom_reaches_past_the_disturbance():

@@ -8,20 +8,23 @@ holds the runs and references only.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from typing import Any, cast
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 from matplotlib.markers import TICKDOWN, MarkerStyle
 from matplotlib.patches import Rectangle
-from matplotlib.transforms import Bbox, TransformedBbox
+from matplotlib.text import Text
+from matplotlib.transforms import Bbox, BboxTransform, BboxTransformTo, TransformedBbox
 
 from .drawing import _DIVERGED_GID
 from .window import _Band, _Window
 
-__all__: list[str] = []
+__all__ = ["Inset", "inset_of"]
 
 _DISTURBANCE_STYLE: dict[str, Any] = {"color": "#f4a261", "alpha": 0.25, "linewidth": 0,
                                       "zorder": 0.5}
@@ -110,16 +113,13 @@ def _visible_y(lines: Sequence[Line2D], t0: float, t1: float, *, diverged: bool 
     return np.concatenate(out) if out else np.empty(0)
 
 
-def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
-    """Y-limits for what the axes show between ``t0`` and ``t1`` [s]: the runs that did not
-    diverge and the references, widened to show a diverged run up to one extra span on
-    either side (beyond that its line runs off the axes), and the ``levels`` (e.g. the
-    torque limits, the band edges)."""
-    ok = _visible_y(ax.lines, t0, t1, diverged=False)
-    div = _visible_y(ax.lines, t0, t1, diverged=True)
+def _limits_of(ok: np.ndarray, div: np.ndarray, levels: Sequence[float] = ()
+               ) -> tuple[float, float] | None:
+    """Padded y-limits for the values ``ok`` (runs that did not diverge, references) and
+    ``div`` (diverged runs, shown up to one extra span) and the ``levels``; None if empty."""
     base = ok if ok.size else div
     if base.size == 0:
-        return
+        return None
     lo, hi = float(base.min()), float(base.max())
     if ok.size and div.size:
         span = hi - lo if hi > lo else max(abs(hi), 1.0)
@@ -131,7 +131,18 @@ def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
         d = 0.05 * abs(hi) if hi != 0 else 0.05
         lo, hi = lo - d, hi + d
     pad = 0.06 * (hi - lo)
-    ax.set_ylim(lo - pad, hi + pad)
+    return lo - pad, hi + pad
+
+
+def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
+    """Y-limits for what the axes show between ``t0`` and ``t1`` [s]: the runs that did not
+    diverge and the references, widened to show a diverged run up to one extra span on
+    either side (beyond that its line runs off the axes), and the ``levels`` (e.g. the
+    torque limits, the band edges)."""
+    lims = _limits_of(_visible_y(ax.lines, t0, t1, diverged=False),
+                      _visible_y(ax.lines, t0, t1, diverged=True), levels)
+    if lims is not None:
+        ax.set_ylim(*lims)
 
 
 def set_time_range(ax: Axes, t0: float, t1: float) -> None:
@@ -187,66 +198,113 @@ def _place_inset(ax: Axes) -> tuple[float, float]:
     return best[2]
 
 
-class _InsetLocator:
-    """Where an inset goes: ``bounds`` (x, y, width, height) in fractions of ``parent``,
-    evaluated when drawn (what :meth:`~matplotlib.axes.Axes.inset_axes` sets)."""
+class Inset(Artist):
+    """The thumbnail of the whole run in a corner of a zoomed axes: one artist of the axes
+    (in ``ax.artists``, above its data: ``ax.lines`` keeps the runs and references only)
+    drawing its face, the runs' lines, the shaded spans, its frame, its three ticks and its
+    label, each placed from the inset's own data limits into its box. No axes of its own:
+    an axes, with its two axes' ticks, costs more to make than the thumbnail to draw.
 
-    def __init__(self, bounds: tuple[float, float, float, float], parent: Axes) -> None:
-        self.bounds = bounds
-        self.parent = parent
+    Attributes:
+        bounds: the box (x, y, width, height) in fractions of the axes.
+        xlim, ylim: the data limits the box shows ([s], and the lines' unit).
+        lines: the runs' and references' lines, thinner.
+    """
 
-    def __call__(self, ax: Any, renderer: Any) -> Any:
-        fig = ax.get_figure(root=False)
-        assert fig is not None
-        return TransformedBbox(Bbox.from_bounds(*self.bounds),
-                               self.parent.transAxes - fig.transSubfigure)
+    zorder = 5.0
+
+    def __init__(self, ax: Axes, bounds: tuple[float, float, float, float],
+                 xlim: tuple[float, float], ylim: tuple[float, float]) -> None:
+        super().__init__()
+        self.bounds, self.xlim, self.ylim = bounds, xlim, ylim
+        box = Bbox.from_bounds(*bounds)
+        self.box_transform = BboxTransformTo(box) + ax.transAxes  # the box's fractions
+        self.data_transform = (BboxTransform(Bbox([[xlim[0], ylim[0]], [xlim[1], ylim[1]]]),
+                                             box) + ax.transAxes)
+        self.clip = TransformedBbox(box, ax.transAxes)
+        self.lines: list[Line2D] = []
+        self._parts: list[Artist] = []
+        self.set_figure(ax.get_figure(root=False))  # type: ignore[arg-type]
+
+    def add(self, art: Artist, clip: bool = True) -> Artist:
+        """Add ``art`` to what the inset draws, in its order (clipped to the box)."""
+        art.set_figure(self.get_figure(root=False))  # type: ignore[arg-type]
+        if clip:
+            art.set_clip_box(self.clip)
+        else:
+            art.set_clip_on(False)
+        self._parts.append(art)
+        return art
+
+    def get_window_extent(self, renderer: Any = None) -> Bbox:
+        return Bbox(self.clip.get_points())
+
+    def get_children(self) -> list[Artist]:
+        return list(self._parts)
+
+    def draw(self, renderer: Any) -> None:
+        if not self.get_visible():
+            return
+        for art in self._parts:
+            art.draw(renderer)
+        self.stale = False
+
+
+_INSETS: weakref.WeakKeyDictionary[Axes, Inset] = weakref.WeakKeyDictionary()
+
+
+def inset_of(ax: Axes) -> Inset | None:
+    """The inset of ``ax`` (:func:`add_inset`), or None."""
+    ins = _INSETS.get(ax)
+    return ins if ins is not None and ins in ax.artists else None
 
 
 def remove_inset(ax: Axes) -> None:
     """Remove the inset of ``ax`` (a recycled figure's, when the next one is not zoomed)."""
-    for child in list(ax.child_axes):
-        child.remove()
+    ins = _INSETS.pop(ax, None)
+    if ins is not None and ins in ax.artists:
+        ins.remove()
 
 
 def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
-              windows: Sequence[_Window], j: int, label: bool) -> Axes:
+              windows: Sequence[_Window], j: int, label: bool) -> Inset:
     """A thumbnail of the whole run ``t0 .. t1`` [s] in a free corner of the zoomed ``ax``:
     the same lines, the zoomed span shaded, the disturbance windows, ticks at the start, the
     end of the zoom and the end of the run, and (``label``) the run's span as text.
 
     Returns:
-        The inset axes (a child of ``ax``, not in ``fig.axes``).
+        The inset (one artist of ``ax``, see :class:`Inset`).
     """
+    remove_inset(ax)
     cx, cy = _place_inset(ax)
     bounds = (cx, cy, _INSET_W, _INSET_H)
-    if ax.child_axes:  # a recycled figure's inset (emptied, see .recycle): moved
-        ins = cast(Axes, ax.child_axes[0])
-        ins.set_axes_locator(_InsetLocator(bounds, ax))
-    else:
-        ins = ax.inset_axes(bounds)
-        # no axis machinery (a thumbnail has no tick labels): its face, frame and three
-        # ticks are drawn as plain artists, a fraction of the cost of an axis's ticks
-        ins.set_axis_off()
-        ins.set_zorder(5)
-    ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, zorder=0.1,
-                            facecolor=(1.0, 1.0, 1.0, 0.92), linewidth=0))
+    ys = _visible_y(ax.lines, t0, t1, diverged=None)
+    ylim = _limits_of(ys, np.empty(0)) or (-1.0, 1.0)
+    ins = Inset(ax, bounds, (t0, t1), ylim)
+    data, frac = ins.data_transform, ins.box_transform
+    ins.add(Rectangle((0.0, 0.0), 1.0, 1.0, transform=frac, facecolor=(1.0, 1.0, 1.0, 0.92),
+                      linewidth=0))
+    spans = [zoom, *[(w.t0, w.t1) for w in windows if w.applies(j)]]
+    for (a, b), style in zip(spans, [_ZOOM_SHADE] + [_DISTURBANCE_STYLE] * (len(spans) - 1),
+                             strict=True):
+        kw = {k: v for k, v in style.items() if k != "zorder"}
+        ins.add(Rectangle((a, ylim[0]), b - a, ylim[1] - ylim[0], transform=data, **kw))
     for ln in ax.lines:
-        ins.plot(ln.get_xdata(), ln.get_ydata(), color=ln.get_color(),
-                 linestyle=ln.get_linestyle(), linewidth=0.8 * float(ln.get_linewidth()))
-    ins.axvspan(*zoom, **_ZOOM_SHADE)
-    for w in windows:
-        if w.applies(j):
-            ins.axvspan(w.t0, w.t1, **_DISTURBANCE_STYLE)
-    fit_y(ins, t0, t1)
-    ins.set_xlim(t0, t1)
-    ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, zorder=2.5,
-                            fill=False, edgecolor=_INSET_EDGE, linewidth=0.6, clip_on=False))
-    ins.scatter([t0, zoom[1], t1], [0.0, 0.0, 0.0], marker=MarkerStyle(TICKDOWN),
-                s=4.0, color="black", linewidths=0.8, transform=ins.get_xaxis_transform(),
-                clip_on=False, zorder=2.6)
+        ins.lines.append(cast(Line2D, ins.add(Line2D(
+            ln.get_xdata(), ln.get_ydata(), color=ln.get_color(),
+            linestyle=ln.get_linestyle(), linewidth=0.8 * float(ln.get_linewidth()),
+            transform=data))))
+    ins.add(Rectangle((0.0, 0.0), 1.0, 1.0, transform=frac, fill=False,
+                      edgecolor=_INSET_EDGE, linewidth=0.6), clip=False)
+    ins.add(Line2D([t0, zoom[1], t1], [ylim[0]] * 3, linestyle="none",
+                   marker=MarkerStyle(TICKDOWN), markersize=2.0, color="black", markeredgewidth=0.8,
+                   transform=data), clip=False)
     if label:
-        ins.text(0.03, 0.95, f"{t0:g}–{t1:g} s", transform=ins.transAxes, fontsize=6,
-                 ha="left", va="top", color="#495057",
-                 bbox={"boxstyle": "square,pad=0.15", "facecolor": "white", "edgecolor": "none",
-                       "alpha": 0.8})
+        ins.add(Text(0.03, 0.95, f"{t0:g}–{t1:g} s", transform=frac, fontsize=6,
+                     ha="left", va="top", color="#495057",
+                     bbox={"boxstyle": "square,pad=0.15", "facecolor": "white",
+                           "edgecolor": "none", "alpha": 0.8}), clip=False)
+    ax.add_artist(ins)
+    ins.set_clip_on(False)
+    _INSETS[ax] = ins
     return ins

@@ -5,15 +5,13 @@ have the same size and the same grid of axes. Making a matplotlib axes, with its
 ticks, costs more than drawing it; so :func:`~.writing.write_figure_set` draws each of them
 on the previous one's figure, emptied by :func:`empty_figure` back to what a new one is: no
 lines, patches, collections or texts, no legend, the titles and labels empty, the limits
-automatic and the colour cycle at its start. Kept are the axes themselves, their ticks
-(made again only when a figure needs more of them) and the insets, stripped the same way
-(an inset not needed any more is removed by :func:`~.marks.add_inset`'s caller). The same
-figure drawn on a new or on a recycled figure gives the same pixels (tests/test_plots.py).
+automatic and the colour cycle at its start. Kept are the axes themselves and their ticks
+(made again only when a figure needs more of them); the insets (artists of their axes,
+:class:`~.marks.Inset`) go with the rest and are made again. The same figure drawn on a
+new or on a recycled figure gives the same pixels (tests/test_plots.py).
 """
 
 from __future__ import annotations
-
-from typing import cast
 
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -22,8 +20,8 @@ __all__: list[str] = []
 
 
 def _empty_axes(ax: Axes) -> None:
-    for art in (*ax.lines, *ax.patches, *ax.collections, *ax.texts, *ax.images):
-        art.remove()
+    for art in (*ax.lines, *ax.patches, *ax.collections, *ax.texts, *ax.images, *ax.artists):
+        art.remove()  # the inset too (an artist, .marks.Inset): made again if needed
     ax.set_title("")
     ax.set_xlabel("")
     ax.set_ylabel("")
@@ -44,6 +42,4 @@ def empty_figure(fig: Figure) -> list[Axes]:
         fig.suptitle("")
     for ax in fig.axes:
         _empty_axes(ax)
-        for child in ax.child_axes:
-            _empty_axes(cast(Axes, child))
     return list(fig.axes)
