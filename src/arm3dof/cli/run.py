@@ -35,6 +35,7 @@ from .common import (
 
 if TYPE_CHECKING:
     from ..studies.experiment import Experiment
+    from ..viz.plots.worker import FigureWorker
 
 __all__ = ["add_parsers"]
 
@@ -54,6 +55,20 @@ def _freeze_at_exit() -> None:
 
 
 def _run(args: argparse.Namespace, compare: bool) -> int:
+    from ..viz.plots.worker import FigureWorker
+
+    _freeze_at_exit()
+    # the figures are drawn by a child process, started first: it imports matplotlib while
+    # this one loads the library and simulates, and draws while this one writes the scene
+    figures = FigureWorker.start()
+    try:
+        return _run_with(args, compare, figures)
+    finally:
+        if figures is not None:
+            figures.close()
+
+
+def _run_with(args: argparse.Namespace, compare: bool, figures: FigureWorker | None) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir
@@ -61,7 +76,6 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     from ..studies import experiment
     from .tables import metrics_table, oscillation_table, reported_comparison
 
-    _freeze_at_exit()
     robot = load_robot_from(args)
     model = load_model_from(args, robot)
     scenario = load_scenario_from(args, args.scenario)
@@ -80,7 +94,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
-                                     command=["arm3dof", *args.argv], speed=args.speed)
+                                     command=["arm3dof", *args.argv], speed=args.speed,
+                                     figures=figures)
     print(f"{sc.name}: {setup.describe()}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"simulated in {elapsed:.2f} s")

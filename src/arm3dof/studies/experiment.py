@@ -17,7 +17,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from ..simulate.result import SimResult
 from ..theory.describing import LimitCycle, predict
 
 __all__ = ["Experiment", "run_experiment", "scene_title", "scene_tracks", "write_run"]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..viz.plots.worker import FigureWorker
 
 log = logging.getLogger(__name__)
 
@@ -243,12 +246,16 @@ def write_outputs(exp: Experiment, out: Path, kind: str = "run",
     return paths
 
 
+def _figure_args(exp: Experiment) -> dict[str, Any]:
+    """The arguments of :func:`~arm3dof.viz.plots.write_figure_set` besides the runs."""
+    dist = exp.scenario.disturbance
+    return {"disturbance_window": dist.pulses if dist and dist.pulses else None}
+
+
 def _write_figures(exp: Experiment, out: Path) -> list[Path]:
     from ..viz.plots import write_figure_set
 
-    dist = exp.scenario.disturbance
-    return list(write_figure_set(exp.results, out,
-                                 disturbance_window=dist.pulses if dist and dist.pulses else None))
+    return list(write_figure_set(exp.results, out, **_figure_args(exp)))
 
 
 def scene_tracks(exp: Experiment) -> list[Any]:
@@ -283,21 +290,34 @@ def _write_scene(exp: Experiment, out: Path, speed: float | None) -> Path:
 
 def write_run(exp: Experiment, out: Path, *, kind: str = "run", scene: bool = False,
               report: bool = False, command: Sequence[str] = (),
-              speed: float | None = None) -> list[Path]:
+              speed: float | None = None, figures: FigureWorker | None = None) -> list[Path]:
     """Write the run directory ``out``: trajectory, metrics, manifest, figures, and the 3-D
     scene and report if asked; staged, so ``out`` appears only when complete. ``speed`` is
     the scene's initial playback speed (1 = real time, in (0, 10]; None: the scene's default,
-    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`).
+    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`). ``figures``: a started
+    :class:`~arm3dof.viz.plots.worker.FigureWorker` draws the figures meanwhile (else, or
+    if it fails, they are drawn here); it is ended if the run fails.
 
     Returns:
         The files written, in ``out``.
     """
     stage = Staging(out)
     with stage:
-        names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
-        names += [p.name for p in _write_figures(exp, stage.dir)]
-        if scene:
-            names.append(_write_scene(exp, stage.dir, speed).name)
+        try:
+            names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
+            given = figures is not None and figures.submit(exp.results, stage.dir,
+                                                           **_figure_args(exp))
+            scene_file = _write_scene(exp, stage.dir, speed).name if scene else None
+            drawn = figures.result() if given and figures is not None else None
+        except BaseException:
+            if figures is not None:  # before the staging directory goes
+                figures.close()
+            raise
+        if drawn is None:
+            drawn = _write_figures(exp, stage.dir)
+        names += [p.name for p in drawn]
+        if scene_file is not None:
+            names.append(scene_file)
         if report:
             from ..report import write_report
 

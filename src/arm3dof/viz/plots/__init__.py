@@ -28,17 +28,47 @@ The modules: ``style`` (the controllers' colours, the runs' line styles), ``runs
 disturbance windows, the settling band), ``drawing`` (figures, axes, lines, references and
 legends shared by the figures), ``marks`` (the marks, y-limits, the inset), ``panels`` (one
 time-series axes), ``joints`` (the per-joint time series), ``overview`` (the overview and
-PSO convergence figures), ``writing`` (saving a figure, writing the figure set).
+PSO convergence figures), ``writing`` (saving a figure, writing the figure set), ``worker``
+(a child process writing the figure set beside a command's other work).
 
 Example:
     >>> figs = write_figure_set({"PID": pid, "SMC": smc, "STSMC": stsmc}, "out/",
     ...                         disturbance_window=scenario.disturbance.pulses)
 """
 
-from .joints import plot_errors, plot_positions, plot_sliding, plot_torques, plot_velocities
-from .overview import plot_convergence, plot_overview
-from .style import CONTROLLER_COLORS, LINE_STYLES, controller_color
-from .writing import DEFAULT_DPI, save_figure, write_figure_set
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .joints import plot_errors, plot_positions, plot_sliding, plot_torques, plot_velocities
+    from .overview import plot_convergence, plot_overview
+    from .style import CONTROLLER_COLORS, LINE_STYLES, controller_color
+    from .writing import DEFAULT_DPI, save_figure, write_figure_set
+
+#: Where each name is defined: imported on first use, so that importing this package (or
+#: its ``worker``, which a command starts before it needs a figure) imports no matplotlib.
+_WHERE = {
+    "CONTROLLER_COLORS": "style", "LINE_STYLES": "style", "controller_color": "style",
+    "plot_errors": "joints", "plot_positions": "joints", "plot_sliding": "joints",
+    "plot_torques": "joints", "plot_velocities": "joints",
+    "plot_convergence": "overview", "plot_overview": "overview",
+    "DEFAULT_DPI": "writing", "save_figure": "writing", "write_figure_set": "writing",
+}
+
+
+def __getattr__(name: str) -> Any:
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "CONTROLLER_COLORS",

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from ...robots.meshes import LoadedMesh
 from .compact import compact_tree
@@ -44,6 +43,14 @@ if TYPE_CHECKING:  # pragma: no cover
 # --------------------------------------------------------------------------- meshcat commands
 
 
+def _pin() -> Any:
+    """Pinocchio, imported when a scene is built, not with this package (a process that
+    draws only the figures imports the package, without it)."""
+    import pinocchio
+
+    return pinocchio
+
+
 @dataclass
 class _SceneCommands:
     """The meshcat commands of a scene; ``send(vis)`` issues them to a Visualizer."""
@@ -71,7 +78,7 @@ class _SceneCommands:
             by_joint.setdefault(v.parent_joint, []).extend(nodes)
         children = list(by_joint.get(0, []))
         for j in self.scene.animated_joints:
-            m0 = pin.XYZQUATToSE3(np.concatenate([poses.pos[0, j], poses.quat[0, j]]))
+            m0 = _pin().XYZQUATToSE3(np.concatenate([poses.pos[0, j], poses.quat[0, j]]))
             children.append(_TreeBuilder.group(f"{prefix}_j{j}", m0.homogeneous,
                                                by_joint.get(j, [])))
         return _TreeBuilder.group(name, _translation(offset), children)

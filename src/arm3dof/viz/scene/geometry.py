@@ -11,13 +11,15 @@ import math
 import uuid as uuidlib
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ...exceptions import InvalidURDF
 from ...robots.meshes import LoadedMesh, load_mesh
-from ...robots.visuals import Visual
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...robots.visuals import Visual
 
 __all__: list[str] = []
 

@@ -8,25 +8,24 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from ...robots.meshes import LoadedMesh
-from ...robots.visuals import Visual
 from .inputs import SceneTrack
 
 __all__: list[str] = []
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...robots.robot import Robot
+    from ...robots.visuals import Visual
 
 
 # --------------------------------------------------------------------------- kinematics
 
 
-def _reach(model: pin.Model, tool_id: int | None) -> float:
+def _reach(model: Any, tool_id: int | None) -> float:
     """Upper bound of the distance between the base and any joint or the tool [m]."""
     total = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
                 for j in range(1, model.njoints))
@@ -144,6 +143,8 @@ class _SceneData:
         spacing: float | None,
         meshes: Mapping[Path, LoadedMesh | None],
     ) -> _SceneData:
+        import pinocchio as pin  # here, not with the package (see .commands._pin)
+
         model = robot.model
         tool_name = getattr(robot, "tool_frame", "")
         tool_id = model.getFrameId(tool_name) if tool_name and model.existFrame(tool_name) else None

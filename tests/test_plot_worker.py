@@ -1,0 +1,95 @@
+"""The figure set drawn by a child process (arm3dof.viz.plots.worker): the same bytes as
+drawn here, nothing left running, and the figures drawn here whenever the child fails."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from arm3dof.model.perturbations import Pulse
+from arm3dof.viz.plots import write_figure_set
+from arm3dof.viz.plots.worker import FigureWorker
+from test_plots import make_result, three
+
+
+def _bytes(paths: list[Path]) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in paths}
+
+
+def _gone(worker: FigureWorker) -> bool:
+    return worker._proc.poll() is not None
+
+
+@pytest.mark.parametrize("case", ["three", "diverged_with_pulses"])
+def test_the_child_writes_the_bytes_this_process_writes(tmp_path: Path, case: str):
+    runs = three()
+    kwargs = {}
+    if case == "diverged_with_pulses":
+        runs["PID"] = make_result("PID", diverge_at=2.5)
+        kwargs = {"disturbance_window": [Pulse(start=1.0, end=1.5, joints=(1,))]}
+    worker = FigureWorker.start()
+    assert worker is not None
+    try:
+        assert worker.submit(runs, tmp_path / "child", **kwargs)
+        child = worker.result()
+    finally:
+        worker.close()
+    assert child is not None and _gone(worker)
+    here = write_figure_set(runs, tmp_path / "here", **kwargs)
+    assert [p.name for p in child] == [p.name for p in here]
+    assert _bytes(child) == _bytes(here)
+
+
+def test_a_failing_child_answers_none_and_ends(tmp_path: Path):
+    worker = FigureWorker.start()
+    assert worker is not None
+    try:
+        assert worker.submit(three(), tmp_path, zoom="closer")  # a ValueError in the child
+        assert worker.result() is None
+    finally:
+        worker.close()
+    assert _gone(worker)
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_child_closed_before_its_job_draws_nothing(tmp_path: Path):
+    worker = FigureWorker.start()
+    assert worker is not None
+    worker.close()
+    assert _gone(worker) and worker.result() is None
+    assert not worker.submit(three(), tmp_path) or worker.result() is None
+    worker.close()
+    assert not any(tmp_path.iterdir())
+
+
+def test_write_run_draws_here_when_the_child_is_gone(tmp_path: Path):
+    from arm3dof import load_robot, load_scenario, run_experiment
+    from arm3dof.studies.experiment import write_run
+
+    exp = run_experiment(load_robot("arm3dof"), load_scenario("step"), ["pid"])
+    worker = FigureWorker.start()
+    assert worker is not None
+    worker._proc.kill()
+    worker._proc.wait()
+    files = write_run(exp, tmp_path / "run", figures=worker)
+    worker.close()
+    names = [p.name for p in files]
+    assert names[:3] == ["trajectory.csv", "metrics.json", "manifest.json"]
+    assert "overview.png" in names and all(p.is_file() for p in files)
+    plain = write_run(exp, tmp_path / "plain")
+    assert _bytes([p for p in files if p.suffix == ".png"]) == _bytes(
+        [p for p in plain if p.suffix == ".png"])
+
+
+def test_the_run_command_draws_its_figures_in_a_child(tmp_path: Path):
+    """The command's own process imports no matplotlib: the child drew the figures."""
+    code = ("import sys\nfrom arm3dof.cli import main\n"
+            f"rc = main(['run', 'step', '--out', {str(tmp_path / 'r')!r}])\n"
+            "print(rc, 'matplotlib' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out[-1] == "0 False"
+    assert (tmp_path / "r" / "overview.png").is_file()
