@@ -11,7 +11,7 @@ import pytest
 
 from arm3dof.model.perturbations import Pulse
 from arm3dof.viz.plots import write_figure_set
-from arm3dof.viz.plots.worker import FigureWorker
+from arm3dof.viz.plots.worker import SHARES, FigureWorker, start_workers
 from test_plots import make_result, three
 
 
@@ -65,7 +65,7 @@ def test_a_child_closed_before_its_job_draws_nothing(tmp_path: Path):
     assert not any(tmp_path.iterdir())
 
 
-def test_write_run_draws_here_when_the_child_is_gone(tmp_path: Path):
+def test_write_run_draws_here_what_a_gone_child_did_not(tmp_path: Path):
     from arm3dof import load_robot, load_scenario, run_experiment
     from arm3dof.studies.experiment import write_run
 
@@ -74,8 +74,11 @@ def test_write_run_draws_here_when_the_child_is_gone(tmp_path: Path):
     assert worker is not None
     worker._proc.kill()
     worker._proc.wait()
-    files = write_run(exp, tmp_path / "run", figures=worker)
+    alive = FigureWorker.start()
+    assert alive is not None
+    files = write_run(exp, tmp_path / "run", figures=[worker, alive])
     worker.close()
+    assert _gone(alive)  # it drew its share and ended
     names = [p.name for p in files]
     assert names[:3] == ["trajectory.csv", "metrics.json", "manifest.json"]
     assert "overview.png" in names and all(p.is_file() for p in files)
@@ -93,3 +96,27 @@ def test_the_run_command_draws_its_figures_in_a_child(tmp_path: Path):
                          check=True).stdout.splitlines()
     assert out[-1] == "0 False"
     assert (tmp_path / "r" / "overview.png").is_file()
+
+
+def test_the_shares_make_the_set_once():
+    from arm3dof.viz.plots.runs import FIGURE_SET
+
+    for shares in SHARES.values():
+        names = [n for share in shares for n in share]
+        assert sorted(names) == sorted(FIGURE_SET) and len(names) == len(set(names))
+
+
+def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
+    runs = three()
+    workers = start_workers()
+    if len(workers) != 2:
+        pytest.skip("one core: no children")
+    try:
+        for w, share in zip(workers, SHARES[2], strict=True):
+            assert w.submit(runs, tmp_path / "child", only=share)
+        child = [p for w in workers for p in (w.result() or [])]
+    finally:
+        for w in workers:
+            w.close()
+    here = write_figure_set(runs, tmp_path / "here")
+    assert _bytes(child) == _bytes(here)

@@ -55,20 +55,20 @@ def _freeze_at_exit() -> None:
 
 
 def _run(args: argparse.Namespace, compare: bool) -> int:
-    from ..viz.plots.worker import FigureWorker
+    from ..viz.plots.worker import start_workers
 
     _freeze_at_exit()
-    # the figures are drawn by a child process, started first: it imports matplotlib while
-    # this one loads the library and simulates, and draws while this one writes the scene
-    figures = FigureWorker.start()
+    # the figures are drawn by child processes, started first: they import matplotlib
+    # while this one loads the library and simulates, and draw while it writes the scene
+    figures = start_workers()
     try:
         return _run_with(args, compare, figures)
     finally:
-        if figures is not None:
-            figures.close()
+        for worker in figures:
+            worker.close()
 
 
-def _run_with(args: argparse.Namespace, compare: bool, figures: FigureWorker | None) -> int:
+def _run_with(args: argparse.Namespace, compare: bool, figures: list[FigureWorker]) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir

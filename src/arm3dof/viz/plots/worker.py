@@ -25,9 +25,36 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FigureWorker"]
+from .runs import FIGURE_SET
+
+__all__ = ["SHARES", "FigureWorker", "start_workers"]
 
 logger = logging.getLogger(__name__)
+
+
+#: How the figure set is shared among one or two children (each share drawn in its order,
+#: on one recycled figure): about the same time each.
+SHARES: dict[int, tuple[tuple[str, ...], ...]] = {
+    1: (FIGURE_SET,),
+    2: (("positions", "torques", "velocities", "errors"), ("sliding", "overview")),
+}
+
+
+def start_workers() -> list[FigureWorker]:
+    """The children for a figure set: two on a machine with more than one core (they draw
+    side by side once this process is done with the run), none on one core (nothing to
+    gain there: the figures are drawn in this process)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    if cores < 2:
+        return []
+    workers = [w for w in (FigureWorker.start(), FigureWorker.start()) if w is not None]
+    if len(workers) == 1:  # keep none rather than half: the shares are made for two
+        workers[0].close()
+        return []
+    return workers
 
 
 class FigureWorker:
@@ -66,9 +93,10 @@ class FigureWorker:
 
     def submit(self, runs: Mapping[str, Any], out: Path, **kwargs: Any) -> bool:
         """Hand the child the figure set of ``runs`` (label -> SimResult) to write into
-        ``out`` (``kwargs``: the other arguments of :func:`~.writing.write_figure_set`);
-        False if it cannot be given. The job is written by a thread of this process: the
-        child reads it when its imports are done, and this one goes on meanwhile."""
+        ``out`` (``kwargs``: the other arguments of :func:`~.writing.write_figure_set`,
+        ``only`` its share of the set); False if it cannot be given. The job is written by
+        a thread of this process: the child reads it when its imports are done, and this
+        one goes on meanwhile."""
         levels = {name: logging.getLogger(name or None).getEffectiveLevel()
                   for name in ("", "py.warnings")}
         try:
