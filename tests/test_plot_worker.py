@@ -32,6 +32,7 @@ def test_the_child_writes_the_bytes_this_process_writes(tmp_path: Path, case: st
         kwargs = {"disturbance_window": [Pulse(start=1.0, end=1.5, joints=(1,))]}
     worker = FigureWorker.start()
     assert worker is not None
+    (tmp_path / "child").mkdir()
     try:
         assert worker.submit(runs, tmp_path / "child", **kwargs)
         child = worker.result()
@@ -53,6 +54,18 @@ def test_a_failing_child_answers_none_and_ends(tmp_path: Path):
         worker.close()
     assert _gone(worker)
     assert not any(tmp_path.iterdir())
+
+
+def test_a_child_never_makes_the_directory(tmp_path: Path):
+    """A directory gone (the run given up) is not made again by the child."""
+    worker = FigureWorker.start()
+    assert worker is not None
+    try:
+        assert worker.submit(three(), tmp_path / "gone")
+        assert worker.result() is None
+    finally:
+        worker.close()
+    assert not (tmp_path / "gone").exists()
 
 
 def test_a_child_closed_before_its_job_draws_nothing(tmp_path: Path):
@@ -111,6 +124,7 @@ def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
     workers = start_workers()
     if len(workers) != 2:
         pytest.skip("one core: no children")
+    (tmp_path / "child").mkdir()
     try:
         for w, share in zip(workers, SHARES[2], strict=True):
             assert w.submit(runs, tmp_path / "child", only=share)

@@ -283,8 +283,9 @@ def _figures_from(taken: Sequence[tuple[FigureWorker, tuple[str, ...]]], exp: Ex
         if got is not None:
             paths += got
             done.update(share)
-    rest = [n for n in FIGURE_SET if n not in done]
-    if rest:
+    if not done:  # the whole set here
+        paths += _write_figures(exp, out)
+    elif rest := [n for n in FIGURE_SET if n not in done]:
         paths += _write_figures(exp, out, only=rest)
     return sorted(paths, key=lambda p: FIGURE_SET.index(p.stem))
 

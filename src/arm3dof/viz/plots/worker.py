@@ -94,9 +94,10 @@ class FigureWorker:
     def submit(self, runs: Mapping[str, Any], out: Path, **kwargs: Any) -> bool:
         """Hand the child the figure set of ``runs`` (label -> SimResult) to write into
         ``out`` (``kwargs``: the other arguments of :func:`~.writing.write_figure_set`,
-        ``only`` its share of the set); False if it cannot be given. The job is written by
-        a thread of this process: the child reads it when its imports are done, and this
-        one goes on meanwhile."""
+        ``only`` its share of the set); False if it cannot be given. ``out`` must exist:
+        the child never makes it, so a run given up meanwhile leaves nothing. The job is
+        written by a thread of this process: the child reads it when its imports are
+        done, and this one goes on meanwhile."""
         levels = {name: logging.getLogger(name or None).getEffectiveLevel()
                   for name in ("", "py.warnings")}
         try:
@@ -180,6 +181,8 @@ def _draw(job: tuple[Any, str, dict[str, Any], dict[str, int]]) -> tuple[str, An
     from .writing import write_figure_set
 
     runs, out, kwargs, levels = job
+    if not Path(out).is_dir():  # the run was given up meanwhile: never made again here
+        return "error", f"{out} is gone", []
     keep = _Keep()
     root = logging.getLogger()
     root.addHandler(keep)
