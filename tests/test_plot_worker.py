@@ -121,7 +121,7 @@ def test_the_shares_make_the_set_once():
 
 def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
     runs = three()
-    workers = start_workers()
+    workers = start_workers(2)
     if len(workers) != 2:
         pytest.skip("one core: no children")
     (tmp_path / "child").mkdir()

@@ -58,8 +58,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
     from ..viz.plots.worker import start_workers
 
     _freeze_at_exit()
-    # the figures are drawn by child processes, started first: they import matplotlib
-    # while this one loads the library and simulates, and draw while it writes the scene
+    # the figures are drawn by a child process, started first: it imports matplotlib
+    # while this one loads the library and simulates, and draws while it writes the scene
     figures = start_workers()
     try:
         return _run_with(args, compare, figures)

@@ -40,19 +40,22 @@ SHARES: dict[int, tuple[tuple[str, ...], ...]] = {
 }
 
 
-def start_workers() -> list[FigureWorker]:
-    """The children for a figure set: two on a machine with more than one core (they draw
-    side by side once this process is done with the run), none on one core (nothing to
-    gain there: the figures are drawn in this process)."""
+def start_workers(n: int = 1) -> list[FigureWorker]:
+    """``n`` children (1 or 2) for a figure set on a machine with more than one core, none
+    on one core (nothing to gain there: the figures are drawn in this process). One by
+    default: on two cores, a second child's start-up (Python, NumPy, matplotlib: about
+    half a second of CPU) costs about what drawing half the set beside the first saves,
+    and more than that when another process keeps a core busy."""
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    if cores < 2:
+    if cores < 2 or n not in SHARES:
         return []
-    workers = [w for w in (FigureWorker.start(), FigureWorker.start()) if w is not None]
-    if len(workers) == 1:  # keep none rather than half: the shares are made for two
-        workers[0].close()
+    workers = [w for w in (FigureWorker.start() for _ in range(n)) if w is not None]
+    if len(workers) != n:  # keep none rather than part: the shares are made for n
+        for w in workers:
+            w.close()
         return []
     return workers
 
