@@ -14,6 +14,7 @@ ended, or drew the figures itself) ends it without drawing.
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 import os
 import pickle
@@ -219,7 +220,10 @@ def _light_artists() -> None:
 def main() -> int:
     """Import, read the job, draw, answer (see the module); the process then ends at once
     (its files are written and closed: nothing is left for the interpreter's exit, whose
-    passes over matplotlib's objects would keep the parent waiting)."""
+    passes over matplotlib's objects would keep the parent waiting). The garbage collector
+    is off throughout: its passes over matplotlib's import and the figures' artists cost a
+    tenth of the import, for the little memory the child holds until it ends."""
+    gc.disable()
     _light_artists()
     from . import writing  # noqa: F401  - matplotlib, while the parent simulates
 
