@@ -3,8 +3,10 @@
 :func:`write_scene_html` draws the arm of every run (a :class:`SceneTrack`: PID, SMC, STSMC,
 ...) side by side along y, each labelled, with the tool-point path of each run as a line and,
 when a reference is given, a translucent ghost of the arm at the reference configuration. The
-scene is animated with meshcat's :class:`~meshcat.animation.Animation` and exported with
-``Visualizer.static_html()``: the viewer's JavaScript is inlined and the scene is embedded, so
+scene is animated with meshcat's :class:`~meshcat.animation.Animation` and exported as
+meshcat's static HTML (what ``Visualizer.static_html()`` gives, made in this process from
+meshcat's command objects and scene tree: none of its server's modules, ZeroMQ or IPython are
+imported): the viewer's JavaScript is inlined and the scene is embedded, so
 the file opens offline and makes no network request. :func:`build_scene` returns the page as a
 :class:`Scene`, which shows itself in a notebook; :func:`serve_scene` serves it live with
 meshcat's own server instead.
@@ -34,9 +36,11 @@ How the file is built, and why:
   binds to the loaded arms and the page makes no request at all, not even to ``data:`` URLs.
   The loader also outlines the ghosts: their edges, and faintly their faces, are drawn through
   the arms, so a ghost stays visible when its arm has settled on the reference.
-* ``meshcat.Visualizer()`` starts a local ZeroMQ/HTTP server process: it is stopped in a
-  ``finally``, also when something fails half-way. The file is written atomically, and the
-  three.js ids are numbered while rendering, so the same scene gives the same bytes.
+* A file needs no server; where one is started (:func:`serve_scene`, or if meshcat's
+  modules change their layout), ``meshcat.Visualizer()`` starts a local ZeroMQ/HTTP server
+  process: it is stopped in a ``finally``, also when something fails half-way. The file is
+  written atomically, and the three.js ids are numbered while rendering, so the same scene
+  gives the same bytes.
 * The page adds an overlay (title, robot, one colour per track), its own playback controls
   at the bottom (:mod:`.controls`: play/pause, a time slider, the speed from 0.1× to 1×,
   slowed to :data:`DEFAULT_SPEED` by default so a transient can be followed) and a JSON block
