@@ -4,6 +4,8 @@ metrics, write the run directory (:func:`arm3dof.studies.experiment.write_run`).
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import sys
 import time
 from pathlib import Path
@@ -33,11 +35,40 @@ from .common import (
 
 if TYPE_CHECKING:
     from ..studies.experiment import Experiment
+    from ..viz.plots.worker import FigureWorker
 
 __all__ = ["add_parsers"]
 
 
+_FREEZE_REGISTERED = False
+
+
+def _freeze_at_exit() -> None:
+    """At the interpreter's exit, the garbage collector's passes over every object left
+    (matplotlib's modules, the figures' artists) cost a fifth of a second: frozen by an
+    exit handler (:func:`gc.freeze`), they are left to the process's end. Nothing is lost:
+    the run's files are closed when written, the streams flushed at exit as before."""
+    global _FREEZE_REGISTERED
+    if not _FREEZE_REGISTERED:
+        atexit.register(gc.freeze)
+        _FREEZE_REGISTERED = True
+
+
 def _run(args: argparse.Namespace, compare: bool) -> int:
+    from ..viz.plots.worker import start_workers
+
+    _freeze_at_exit()
+    # the figures are drawn by a child process, started first: it imports matplotlib
+    # while this one loads the library and simulates, and draws while it writes the scene
+    figures = start_workers()
+    try:
+        return _run_with(args, compare, figures)
+    finally:
+        for worker in figures:
+            worker.close()
+
+
+def _run_with(args: argparse.Namespace, compare: bool, figures: list[FigureWorker]) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir
@@ -63,7 +94,8 @@ def _run(args: argparse.Namespace, compare: bool) -> int:
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
-                                     command=["arm3dof", *args.argv], speed=args.speed)
+                                     command=["arm3dof", *args.argv], speed=args.speed,
+                                     figures=figures)
     print(f"{sc.name}: {setup.describe()}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"simulated in {elapsed:.2f} s")

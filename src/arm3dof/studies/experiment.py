@@ -17,7 +17,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +41,9 @@ from ..simulate.result import SimResult
 from ..theory.describing import LimitCycle, predict
 
 __all__ = ["Experiment", "run_experiment", "scene_title", "scene_tracks", "write_run"]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..viz.plots.worker import FigureWorker
 
 log = logging.getLogger(__name__)
 
@@ -243,12 +246,48 @@ def write_outputs(exp: Experiment, out: Path, kind: str = "run",
     return paths
 
 
-def _write_figures(exp: Experiment, out: Path) -> list[Path]:
+def _figure_args(exp: Experiment) -> dict[str, Any]:
+    """The arguments of :func:`~arm3dof.viz.plots.write_figure_set` besides the runs."""
+    dist = exp.scenario.disturbance
+    return {"disturbance_window": dist.pulses if dist and dist.pulses else None}
+
+
+def _write_figures(exp: Experiment, out: Path,
+                   only: Sequence[str] | None = None) -> list[Path]:
     from ..viz.plots import write_figure_set
 
-    dist = exp.scenario.disturbance
-    return list(write_figure_set(exp.results, out,
-                                 disturbance_window=dist.pulses if dist and dist.pulses else None))
+    return list(write_figure_set(exp.results, out, **_figure_args(exp), only=only))
+
+
+def _figures_by(workers: Sequence[FigureWorker], exp: Experiment, out: Path
+                ) -> list[tuple[FigureWorker, tuple[str, ...]]]:
+    """Hand each worker its share of the figure set; the workers that took theirs."""
+    from ..viz.plots.worker import SHARES
+
+    if len(workers) not in SHARES:
+        return []
+    return [(w, share) for w, share in zip(workers, SHARES[len(workers)], strict=True)
+            if w.submit(exp.results, out, **_figure_args(exp), only=share)]
+
+
+def _figures_from(taken: Sequence[tuple[FigureWorker, tuple[str, ...]]], exp: Experiment,
+                  out: Path) -> list[Path]:
+    """The figure set: what the workers wrote, and the rest drawn here, in the set's
+    order."""
+    from ..viz.plots.runs import FIGURE_SET
+
+    paths: list[Path] = []
+    done: set[str] = set()
+    for worker, share in taken:
+        got = worker.result()
+        if got is not None:
+            paths += got
+            done.update(share)
+    if not done:  # the whole set here
+        paths += _write_figures(exp, out)
+    elif rest := [n for n in FIGURE_SET if n not in done]:
+        paths += _write_figures(exp, out, only=rest)
+    return sorted(paths, key=lambda p: FIGURE_SET.index(p.stem))
 
 
 def scene_tracks(exp: Experiment) -> list[Any]:
@@ -283,21 +322,30 @@ def _write_scene(exp: Experiment, out: Path, speed: float | None) -> Path:
 
 def write_run(exp: Experiment, out: Path, *, kind: str = "run", scene: bool = False,
               report: bool = False, command: Sequence[str] = (),
-              speed: float | None = None) -> list[Path]:
+              speed: float | None = None, figures: Sequence[FigureWorker] = ()) -> list[Path]:
     """Write the run directory ``out``: trajectory, metrics, manifest, figures, and the 3-D
     scene and report if asked; staged, so ``out`` appears only when complete. ``speed`` is
     the scene's initial playback speed (1 = real time, in (0, 10]; None: the scene's default,
-    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`).
+    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`). ``figures``: started workers
+    (:func:`~arm3dof.viz.plots.worker.start_workers`) draw the figures meanwhile (else, or
+    what one fails to draw, is drawn here); they are ended if the run fails.
 
     Returns:
         The files written, in ``out``.
     """
     stage = Staging(out)
     with stage:
-        names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
-        names += [p.name for p in _write_figures(exp, stage.dir)]
-        if scene:
-            names.append(_write_scene(exp, stage.dir, speed).name)
+        try:
+            names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
+            taken = _figures_by(figures, exp, stage.dir)
+            scene_file = _write_scene(exp, stage.dir, speed).name if scene else None
+            names += [p.name for p in _figures_from(taken, exp, stage.dir)]
+        except BaseException:
+            for worker in figures:  # before the staging directory goes
+                worker.close()
+            raise
+        if scene_file is not None:
+            names.append(scene_file)
         if report:
             from ..report import write_report
 
