@@ -121,9 +121,8 @@ def test_the_shares_make_the_set_once():
 
 def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
     runs = three()
-    workers = start_workers(2)
-    if len(workers) != 2:
-        pytest.skip("one core: no children")
+    workers = [w for w in (FigureWorker.start(), FigureWorker.start()) if w is not None]
+    assert len(workers) == 2
     (tmp_path / "child").mkdir()
     try:
         for w, share in zip(workers, SHARES[2], strict=True):
@@ -134,3 +133,29 @@ def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
             w.close()
     here = write_figure_set(runs, tmp_path / "here")
     assert _bytes(child) == _bytes(here)
+
+
+@pytest.mark.parametrize(("cores", "busy", "n", "started"), [
+    (2, 0.0, 1, 1), (2, 1.0, 1, 0), (2, 0.0, 2, 0), (4, 1.0, 2, 2), (4, 2.0, 2, 0),
+    (1, 0.0, 1, 0)])
+def test_a_child_is_started_only_where_a_core_is_idle(monkeypatch, cores, busy, n, started):
+    """Beside a busy process on two cores a child's start-up competes with the command (it
+    ended ~0.2 s later than drawing in-process): children only for idle cores."""
+    import arm3dof.viz.plots.worker as worker
+
+    monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: set(range(cores)))
+    monkeypatch.setattr(worker, "_busy_elsewhere", lambda: busy)
+    monkeypatch.setattr(worker.FigureWorker, "start", classmethod(lambda cls: _Fake()))
+    assert len(start_workers(n)) == started
+
+
+class _Fake:
+    def close(self) -> None:
+        pass
+
+
+def test_the_busy_count_is_a_number_of_cores():
+    from arm3dof.viz.plots.worker import _busy_elsewhere
+
+    busy = _busy_elsewhere()
+    assert isinstance(busy, float) and busy >= 0.0

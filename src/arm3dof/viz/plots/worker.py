@@ -42,8 +42,9 @@ SHARES: dict[int, tuple[tuple[str, ...], ...]] = {
 
 
 def start_workers(n: int = 1) -> list[FigureWorker]:
-    """``n`` children (1 or 2) for a figure set on a machine with more than one core, none
-    on one core (nothing to gain there: the figures are drawn in this process). One by
+    """``n`` children (1 or 2) for a figure set on a machine with more than one core and
+    ``n`` of them idle (:func:`_busy_elsewhere`), else none (nothing to gain: the figures
+    are drawn in this process). One by
     default: on two cores, a second child's start-up (Python, NumPy, matplotlib: about
     half a second of CPU) costs about what drawing half the set beside the first saves,
     and more than that when another process keeps a core busy."""
@@ -51,7 +52,7 @@ def start_workers(n: int = 1) -> list[FigureWorker]:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    if cores < 2 or n not in SHARES:
+    if cores < 2 or n not in SHARES or _busy_elsewhere() > cores - 1 - n:
         return []
     workers = [w for w in (FigureWorker.start() for _ in range(n)) if w is not None]
     if len(workers) != n:  # keep none rather than part: the shares are made for n
@@ -59,6 +60,24 @@ def start_workers(n: int = 1) -> list[FigureWorker]:
             w.close()
         return []
     return workers
+
+
+def _busy_elsewhere() -> float:
+    """How many cores other processes keep busy now: the runnable tasks but this one
+    (``/proc/loadavg``'s fourth field, a snapshot), else the one-minute load average.
+
+    A child only pays where a core is idle: beside a busy process on two cores its
+    start-up competes with this process for the CPU and the command ends about 0.2 s later
+    than with the figures drawn here (``scripts/bench_commands.py --load``)."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            return max(0.0, float(f.read().split()[3].split("/")[0]) - 1.0)
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return float(os.getloadavg()[0])
+    except (AttributeError, OSError):
+        return 0.0
 
 
 class FigureWorker:
