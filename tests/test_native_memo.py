@@ -106,39 +106,52 @@ def load_plugin(path: Path, scale: str = "1.0", expr: str = "SCALE * fb") -> typ
     return get_controller(f"{path}:FilePD")
 
 
-@pytest.mark.parametrize("edit", [{"scale": "0.5"}, {"expr": "fb * SCALE * 0.5"},
-                                  {"expr": "SCALE * fb + 0.0 * q"}])
-def test_editing_a_plugin_file_retraces(traces, tmp_path, monkeypatch, edit):
-    a = arm("arm3dof")
-    path = tmp_path / "plug.py"
-    first = run(a, make(load_plugin(path), a), "native")
-    new_process(monkeypatch)
-    run(a, make(load_plugin(path), a), "native")
-    assert traces == ["file_pd_memo_test"]  # the same file: the memo serves
-    new_process(monkeypatch)
-    cls = load_plugin(path, **edit)
-    second = run(a, make(cls, a), "native")
-    assert traces == ["file_pd_memo_test"] * 2
-    assert_agree(second, run(a, make(cls, a), "numpy"))
-    if "scale" in edit or "0.5" in edit.get("expr", ""):
-        assert second.u.tobytes() != first.u.tobytes()
-
-
-def test_a_plugin_module_constant_or_helper_changed_at_run_time_changes_the_key(tmp_path):
+def test_a_plugin_is_traced_in_every_process(traces, tmp_path, monkeypatch):
+    """A plug-in's module can read anything (modules it imports and what they import,
+    objects among its globals): no key, so no memo entry, and a new process traces it."""
     a = arm("arm3dof")
     cls = load_plugin(tmp_path / "plug.py")
-    ctrl = make(cls, a)
-    before = memo.trace_key(ctrl, "rest")
-    assert before is not None and before == memo.trace_key(make(cls, a), "rest")
-    module = sys.modules[cls.__module__]
-    module.SCALE = 2.0  # type: ignore[attr-defined]
-    assert memo.trace_key(ctrl, "rest") != before
-    module.SCALE = 1.0  # type: ignore[attr-defined]
-    assert memo.trace_key(ctrl, "rest") == before
-    module.helper = lambda x: x  # type: ignore[attr-defined]
-    with_helper = memo.trace_key(ctrl, "rest")
-    module.helper = lambda x: 2 * x  # type: ignore[attr-defined]
-    assert len({before, with_helper, memo.trace_key(ctrl, "rest")}) == 3
+    assert memo.trace_key(make(cls, a), "rest") is None
+    run(a, make(cls, a), "native")
+    new_process(monkeypatch)
+    run(a, make(load_plugin(tmp_path / "plug.py"), a), "native")
+    assert traces == ["file_pd_memo_test"] * 2
+    assert entries(tmp_path) == []
+
+
+def test_a_module_two_imports_away_changes_a_plugins_native_run(traces, tmp_path,
+                                                                 monkeypatch):
+    """The stale-library case a review found: law.py imports helper, helper imports
+    helper2, and helper2's constant scales a velocity term (the first-sample check at rest
+    does not see it). Edited between two processes, the native run follows NumPy."""
+    folder = tmp_path / "plug"
+    folder.mkdir()
+    (folder / "helper2_memo_test.py").write_text("KD2 = 1.0\n")
+    (folder / "helper_memo_test.py").write_text(
+        "import helper2_memo_test\n\n\ndef damp(x):\n"
+        "    return helper2_memo_test.KD2 * x\n")
+    (folder / "law.py").write_text(PLUGIN.format(scale="1.0", expr="damp(fb)").replace(
+        "from arm3dof import Controller", "from arm3dof import Controller\n"
+        "from helper_memo_test import damp"))
+    monkeypatch.syspath_prepend(str(folder))
+    a = arm("arm3dof")
+    first = run(a, make(load_plugin_file(folder / "law.py"), a), "native")
+    new_process(monkeypatch)
+    (folder / "helper2_memo_test.py").write_text("KD2 = 0.2\n")
+    for name in ("helper_memo_test", "helper2_memo_test"):
+        sys.modules.pop(name, None)
+    cls = load_plugin_file(folder / "law.py")
+    second = run(a, make(cls, a), "native")
+    assert second.u.tobytes() != first.u.tobytes()
+    assert_agree(second, run(a, make(cls, a), "numpy"))
+
+
+def load_plugin_file(path: Path) -> type[Controller]:
+    """Import the plug-in file as a new process would (its module forgotten first)."""
+    for name in [m for m in sys.modules if m.startswith("arm3dof_user_")]:
+        if getattr(sys.modules[name], "__file__", "") == str(path.resolve()):
+            del sys.modules[name]
+    return get_controller(f"{path}:FilePD")
 
 
 def heavier(a: Arm, joint: int = 2, factor: float = 1.25) -> Arm:

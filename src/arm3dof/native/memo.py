@@ -13,25 +13,19 @@ The trace key (:func:`trace_key`) is made of
 * the SHA-256 of every ``*.py`` and ``*.c`` file of the parts of arm3dof the generator and
   the laws can use (:data:`_HASHED`: the native loop's layer and those below it, which is
   all they may import; any edit there re-traces);
-* the law: its class's module and name and those of its bases; each instance attribute
-  but the loop's inputs, by value, and each plain class attribute, by value (what the
-  in-process memo of :mod:`.loop` compares); for a class outside arm3dof (a plug-in), the
-  bytes of its module's file and a fingerprint of that module's globals (plain values by
-  value, functions and the methods of classes by their compiled code, so a helper replaced
-  at run time counts), and the same of the modules of its own package it refers to (other
-  packages' modules it refers to: their files' bytes);
+* the law, a built-in one (its classes all in those parts of arm3dof): its class's module
+  and name and those of its bases, their methods by compiled code and their plain
+  attributes by value, and each instance attribute but the loop's inputs, by value (what
+  the in-process memo of :mod:`.loop` compares);
 * the arm: the controller model's kinematic structure and inertial parameters (folded into
   the C), the plant's zero-parameter pattern, the friction law and its boundary layer, the
   joint count.
 
-No key is made (the law is traced, as before) when a part cannot be pinned down: a class
-without a source file (defined in ``python -c`` or a notebook), an instance attribute that
-cannot be compared by value, or a function held by the instance.
-
-Not in the key: what a law reads while it is traced besides its instance, its classes,
-its module's globals and ``ops`` (a file it opens, the environment, the model object beyond
-its structure and inertial parameters). No built-in law reads any; for a plug-in that does,
-the first-sample check below is what catches a change that shows at the first sample.
+No key is made (the law is traced in every process, as before the memo) for a plug-in —
+any class outside arm3dof: what its module reads (the modules it imports and what they
+import, objects among its globals, files, the environment) cannot be pinned down, and a
+fingerprint of its own file and direct imports ran a stale library when a module two
+imports away changed — nor when an instance attribute cannot be compared by value.
 
 An entry (``trace-KEY.json`` in :func:`~.cache.cache_dir`, beside the libraries) is trusted
 like them: it is read only when it is a regular file of this user that nobody else can
@@ -45,12 +39,12 @@ before any use (:func:`~.codegen.check_law`); a difference re-traces.
 
 from __future__ import annotations
 
+import abc
 import functools
 import hashlib
 import json
 import os
 import sys
-import sysconfig
 import tempfile
 import types
 from pathlib import Path
@@ -64,8 +58,6 @@ __all__ = ["FORMAT", "NOT_CONFIG", "UNPLAIN", "has_unplain", "lookup", "package_
 #: the memo's format (part of every key: a change of what an entry means starts afresh)
 FORMAT = "arm3dof-trace-memo 1"
 _PACKAGE = Path(__file__).resolve().parents[1]
-#: libraries whose versions are in the key: their modules are not fingerprinted
-_VERSIONED = frozenset({"numpy", "casadi", "pinocchio", "scipy"})
 UNPLAIN = object()
 #: instance attributes that are inputs of the loop or not part of the law
 NOT_CONFIG = frozenset({"model", "gains", "batch", "state", "ops", "h", "eps", "n"})
@@ -98,8 +90,7 @@ def has_unplain(x: Any) -> bool:
 
 
 #: the parts of arm3dof a law and the generator can use: the native loop's layer and those
-#: below it (nothing imports upward: tests/test_layout.py); a plug-in's reference to
-#: another part is fingerprinted by its file (:func:`_kind`)
+#: below it (nothing imports upward: tests/test_layout.py)
 _HASHED = ("exceptions.py", "version.py", "util", "theory", "robots", "presets", "outputs",
            "model", "controllers", "thesis", "native")
 
@@ -155,30 +146,12 @@ def _casadi() -> str:
     return "\n".join(stamps)
 
 
-@functools.lru_cache(maxsize=1)
-def _stdlib() -> tuple[str, ...]:
-    paths = sysconfig.get_paths()
-    return tuple(os.path.realpath(paths[k]) + os.sep for k in ("stdlib", "platstdlib")
-                 if k in paths)
-
-
-def _kind(mod: types.ModuleType) -> str:
-    """``"package"`` (a part of arm3dof in :data:`_HASHED`: its files are hashed),
-    ``"versioned"`` (the standard library and :data:`_VERSIONED`: their versions are in the
-    key) or ``"other"`` (fingerprinted by its file)."""
-    name = mod.__name__
-    parts = name.split(".")
-    top = parts[0]
-    if top == "arm3dof" and len(parts) > 1 and (parts[1] in _HASHED
-                                                or f"{parts[1]}.py" in _HASHED):
-        return "package"
-    if top in _VERSIONED or name in sys.builtin_module_names:
-        return "versioned"
-    file = getattr(mod, "__file__", None)
-    if file and os.path.realpath(file).startswith(_stdlib()) \
-            and "site-packages" not in file and "dist-packages" not in file:
-        return "versioned"
-    return "other"
+def _builtin(c: type) -> bool:
+    """Whether class ``c`` is defined in the parts of arm3dof whose files are hashed
+    (:data:`_HASHED`)."""
+    parts = c.__module__.split(".")
+    return parts[0] == "arm3dof" and len(parts) > 1 and (
+        parts[1] in _HASHED or f"{parts[1]}.py" in _HASHED)
 
 
 def _code(co: types.CodeType, depth: int = 0) -> tuple[Any, ...]:
@@ -210,44 +183,6 @@ def _function(f: Any) -> Any:
             plain(f.__kwdefaults__), cells)
 
 
-def _file_digest(mod: types.ModuleType) -> str | None:
-    file = getattr(mod, "__file__", None)
-    if not file:
-        return None
-    try:
-        return hashlib.sha256(Path(file).read_bytes()).hexdigest()
-    except OSError:
-        return None
-
-
-def _globals(mod: types.ModuleType, tops: set[str], queue: list[types.ModuleType]) -> Any:
-    """A fingerprint of ``mod``'s globals; modules of the packages ``tops`` it refers to are
-    appended to ``queue``, others are recorded by their file."""
-    out: list[Any] = []
-    for name, value in sorted(vars(mod).items()):
-        if name.startswith("__"):
-            continue
-        other = value if isinstance(value, types.ModuleType) else \
-            sys.modules.get(str(getattr(value, "__module__", "") or ""))
-        if other is not None and other is not mod and _kind(other) == "other":
-            if other.__name__.split(".")[0] in tops:
-                queue.append(other)
-            else:
-                out.append((name, "module", other.__name__, _file_digest(other)))
-        if isinstance(value, types.ModuleType):
-            out.append((name, "module", value.__name__))
-        elif isinstance(value, type):
-            out.append((name, "class", value.__module__, value.__qualname__,
-                        _class_body(value) if value.__module__ == mod.__name__ else None))
-        elif (fn := _function(value)) is not None:
-            out.append((name, "function", fn))
-        else:
-            p = plain(value)
-            if p is not None and not has_unplain(p):
-                out.append((name, "value", p))
-    return tuple(out)
-
-
 def _class_body(c: type) -> Any:
     """A class's functions by code and its plain attributes by value."""
     out: list[Any] = []
@@ -266,7 +201,10 @@ def _class_body(c: type) -> Any:
 
 def _law(ctrl: Any) -> Any:
     """The law's part of the trace key (module docstring), or None when it cannot be
-    pinned down."""
+    pinned down: a class outside arm3dof (a plug-in) or an instance attribute that cannot
+    be compared by value."""
+    if not all(_builtin(c) for c in type(ctrl).__mro__ if c not in (object, abc.ABC)):
+        return None  # what a plug-in's module reads is not ours to pin down: traced
     own = []
     for k, v in sorted(vars(ctrl).items()):
         if k in NOT_CONFIG or k.startswith("_df"):
@@ -275,30 +213,9 @@ def _law(ctrl: Any) -> Any:
         if p is None and v is not None or has_unplain(p):
             return None  # a function or an object held by the instance
         own.append((k, p))
-    classes: list[Any] = []
-    outside: list[types.ModuleType] = []
-    for c in type(ctrl).__mro__:
-        if c is object:
-            continue
-        mod = sys.modules.get(c.__module__)
-        if mod is None:
-            return None
-        classes.append((c.__module__, c.__qualname__, _class_body(c)))
-        if _kind(mod) == "other":
-            outside.append(mod)
-    tops = {m.__name__.split(".")[0] for m in outside}
-    seen: dict[str, Any] = {}
-    queue = list(outside)
-    while queue:
-        mod = queue.pop()
-        if mod.__name__ in seen:
-            continue
-        digest = _file_digest(mod)
-        if digest is None:
-            return None  # a law without a source file: traced every time
-        seen[mod.__name__] = None
-        seen[mod.__name__] = (digest, _globals(mod, tops, queue))
-    return (tuple(own), tuple(classes), tuple(sorted(seen.items())))
+    classes = tuple((c.__module__, c.__qualname__, _class_body(c))
+                    for c in type(ctrl).__mro__ if c is not object)
+    return (tuple(own), classes)
 
 
 def trace_key(ctrl: Any, *rest: Any) -> str | None:
