@@ -110,3 +110,22 @@ def test_ctrl_c_to_a_sweep_process_group(when, tmp_path):
         time.sleep(0.2)
     else:
         raise AssertionError("processes of the sweep are still running")
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP"])
+def test_a_terminated_run_ends_as_an_interrupted_one(tmp_path, sig):
+    """SIGTERM and SIGHUP end a command as Ctrl-C does (a review left `.D.lock` and a
+    staging directory after `kill`): exit 128 + the signal, nothing left behind."""
+    num = getattr(signal, sig)
+    argv = ["run", "step", "--backend", "numpy", "--substeps", "8", "--duration", "60",
+            "--out", "D"]
+    proc = subprocess.Popen([sys.executable, "-m", "arm3dof", *argv], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    proc.send_signal(num)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("the run ended before the signal")
+    assert proc.returncode == 128 + num, err
+    assert f"arm3dof: terminated ({sig})" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

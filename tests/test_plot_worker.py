@@ -101,8 +101,12 @@ def test_write_run_draws_here_what_a_gone_child_did_not(tmp_path: Path):
 
 
 def test_the_run_command_draws_its_figures_in_a_child(tmp_path: Path):
-    """The command's own process imports no matplotlib: the child drew the figures."""
-    code = ("import sys\nfrom arm3dof.cli import main\n"
+    """The command's own process imports no matplotlib: the child drew the figures (an
+    idle second core assumed, whatever the machine running the tests is doing)."""
+    code = ("import os, sys\nfrom arm3dof.cli import main\n"
+            "import arm3dof.viz.plots.worker as w\n"
+            "w._busy_elsewhere = lambda: 0.0\n"
+            "os.sched_getaffinity = lambda pid: {0, 1}\n"
             f"rc = main(['run', 'step', '--out', {str(tmp_path / 'r')!r}])\n"
             "print(rc, 'matplotlib' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -159,3 +163,55 @@ def test_the_busy_count_is_a_number_of_cores():
 
     busy = _busy_elsewhere()
     assert isinstance(busy, float) and busy >= 0.0
+
+
+def test_the_child_imports_nothing_from_the_current_directory(tmp_path: Path, monkeypatch):
+    """A review: ``python -m`` put the current directory first on the child's path, so a
+    ``random.py`` there ran in the child (and a copy of arm3dof drew the figures)."""
+    marker = tmp_path / "ran"
+    (tmp_path / "random.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    (tmp_path / "out").mkdir()
+    monkeypatch.chdir(tmp_path)
+    worker = FigureWorker.start()
+    assert worker is not None
+    try:
+        assert worker.submit(three(), tmp_path / "out")
+        assert worker.result() is not None
+    finally:
+        worker.close()
+    assert not marker.exists()
+
+
+def test_the_child_ends_with_its_parent(tmp_path: Path):
+    """A parent killed outright (no handler runs) takes its child along (Linux)."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the parent-death signal is Linux's")
+    import os
+    import signal
+    import time
+
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\n"
+         "from arm3dof.viz.plots.worker import FigureWorker\n"
+         "w = FigureWorker.start(); print(w._proc.pid, flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert parent.stdout is not None
+        child = int(parent.stdout.readline())
+        time.sleep(0.5)  # the child is past its start
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        for _ in range(100):
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            with open(f"/proc/{child}/stat") as f:  # a zombie waiting for init is gone too
+                if f.read().split(") ")[1].startswith("Z"):
+                    break
+            time.sleep(0.05)
+        else:
+            pytest.fail(f"the child {child} still runs 5 s after its parent was killed")
+    finally:
+        parent.kill()
+        parent.wait()

@@ -4,7 +4,8 @@ One module per command (:mod:`.run` for run and compare, :mod:`.tune`, :mod:`.sw
 :mod:`.certify`, :mod:`.check`, :mod:`.report`, :mod:`.robots` for robots and controllers);
 :mod:`.common` holds the shared arguments, built from the registries, and :mod:`.tables` the printed
 tables. Exit codes: 0 ok, 1 a check failed, 2 usage error, 3 input error (bad robot,
-URDF, gains, scenario, option), 4 a simulation diverged, 130 interrupted.
+URDF, gains, scenario, option), 4 a simulation diverged, 130 interrupted (Ctrl-C), 143 and
+129 terminated (SIGTERM, SIGHUP: ended as Ctrl-C ends a command, its partial output gone).
 
 Start-up is light: this module imports the standard library only, and :func:`main` imports
 the module of the one command asked for (the others are listed by name and help, from
@@ -15,9 +16,12 @@ Pinocchio, and a Ctrl-C while a command's modules load is the ``interrupted`` li
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 
 from ..exceptions import Arm3dofError
 from ..version import __version__
@@ -117,11 +121,41 @@ def _plugin_specs(args: argparse.Namespace) -> str:
     return ", ".join(given)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP received: a command ends as on Ctrl-C (its staging directory and
+    lock removed, its children ended), with exit code 128 + the signal's number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while a command runs (main thread
+    only; the previous handlers are put back after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Terminated(signum)
+
+    previous = {sig: signal.signal(sig, handler)
+                for sig in (getattr(signal, n, None) for n in ("SIGTERM", "SIGHUP")) if sig}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: parse ``argv``, run the command, map errors to exit codes."""
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        return _main(argv)
+        with _terminate_as_interrupt():
+            return _main(argv)
     except Arm3dofError as exc:  # one line, whatever a path or value in it holds
         if "-v" in argv or "--verbose" in argv:  # the cause (a plug-in's own traceback)
             import traceback
@@ -130,6 +164,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         text = str(exc).replace("\r", "\\r").replace("\n", "\\n")
         print(f"arm3dof: error: {text}", file=sys.stderr)
         return exc.exit_code
+    except Terminated as exc:
+        print(f"arm3dof: terminated ({signal.Signals(exc.signum).name})", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print("arm3dof: interrupted", file=sys.stderr)
         return 130

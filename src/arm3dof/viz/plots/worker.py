@@ -80,6 +80,13 @@ def _busy_elsewhere() -> float:
         return 0.0
 
 
+#: The child's command: the current directory taken off ``sys.path`` first (``python -m``
+#: and ``-c`` put it there, ahead of ``PYTHONPATH``: a ``random.py`` or a copy of arm3dof in
+#: the directory a user runs arm3dof from would be imported by the child).
+_LAUNCH = ("import sys; sys.path[:1] = [] if sys.path[:1] == [''] else sys.path[:1]; "
+           "from arm3dof.viz.plots.worker import main; raise SystemExit(main())")
+
+
 class FigureWorker:
     """The parent's side: a child process drawing the figure set of a run (see the module).
 
@@ -106,7 +113,7 @@ class FigureWorker:
         root = str(Path(__file__).resolve().parents[3])  # the directory holding arm3dof/
         env["PYTHONPATH"] = os.pathsep.join([root, *filter(None, [env.get("PYTHONPATH")])])
         try:
-            proc = subprocess.Popen([sys.executable, "-m", "arm3dof.viz.plots.worker"],
+            proc = subprocess.Popen([sys.executable, "-c", _LAUNCH],
                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                     stderr=subprocess.DEVNULL, env=env)
         except OSError as exc:
@@ -236,12 +243,32 @@ def _light_artists() -> None:
     artist.Artist._update_set_signature_and_docstring = classmethod(_mark)  # type: ignore
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel send this child SIGTERM when its parent ends (a parent killed
+    by a signal it does not handle, or SIGKILL, would otherwise leave it drawing into a
+    directory nobody will claim)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        import signal
+
+        pr_set_pdeathsig = 1  # <linux/prctl.h>
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        pass
+
+
 def main() -> int:
     """Import, read the job, draw, answer (see the module); the process then ends at once
     (its files are written and closed: nothing is left for the interpreter's exit, whose
     passes over matplotlib's objects would keep the parent waiting). The garbage collector
     is off throughout: its passes over matplotlib's import and the figures' artists cost a
     tenth of the import, for the little memory the child holds until it ends."""
+    parent = os.getppid()
+    _die_with_parent()
+    if os.getppid() != parent:  # it ended before the wish was made
+        return 0
     gc.disable()
     _light_artists()
     from . import writing  # noqa: F401  - matplotlib, while the parent simulates
