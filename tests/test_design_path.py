@@ -76,3 +76,17 @@ def test_defaults_for_the_run_s_own_path_do_not_diverge(tmp_path):
         run(None)
     res = run(setup.passes)
     assert np.all(np.isfinite(res.q)) and np.abs(res.v).max() < 100.0
+
+
+def test_a_periodic_reference_is_not_sampled_on_one_phase():
+    """A review: 51 evenly spaced samples of a 0.2 Hz sine over 250 s all fell on one phase,
+    so the design saw a reference that never moved (the gains doubled at that duration)."""
+    from dataclasses import replace
+
+    robot = load_robot("panda")
+    base = resolve_scenario(robot, load_scenario("sine"))
+    spread = {}
+    for duration in (10.0, 245.0, 250.0):
+        setup = replace(base, scenario=replace(base.scenario, duration=duration))
+        spread[duration] = np.ptp(setup.passes, axis=0).max()
+    assert min(spread.values()) > 0.9 * max(spread.values())

@@ -34,6 +34,7 @@ __all__ = ["PASS_SAMPLES", "ResolvedScenario", "resolve_scenario"]
 
 #: How many times over a run :attr:`ResolvedScenario.passes` samples the reference.
 PASS_SAMPLES = 51
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -77,10 +78,15 @@ class ResolvedScenario:
 
     @property
     def passes(self) -> np.ndarray:
-        """The positions the reference passes during the run [rad], (PASS_SAMPLES, n): its
-        samples at evenly spaced times from 0 to the duration, which default gains are
-        designed over (:func:`arm3dof.controllers.gains.design_path`)."""
-        t = np.linspace(0.0, float(self.scenario.duration), PASS_SAMPLES)
+        """The positions the reference passes during the run [rad], (PASS_SAMPLES, n), which
+        default gains are designed over (:func:`arm3dof.controllers.gains.design_path`):
+        its samples at one time in each of PASS_SAMPLES equal spans of the run, the first at
+        0, placed in its span by the golden-ratio sequence — evenly spaced times would all
+        fall on the same phase of a periodic reference whose period divides their spacing
+        (a 0.2 Hz sine over 250 s was designed as if it never moved)."""
+        k = np.arange(PASS_SAMPLES)
+        span = float(self.scenario.duration) / PASS_SAMPLES
+        t = (k + np.modf(k * _GOLDEN)[0]) * span
         return np.asarray(self.scenario.reference.sample(t)[0], dtype=float)
 
     @property
