@@ -194,6 +194,20 @@ def _crossings(t: np.ndarray, z: np.ndarray, level: np.ndarray) -> np.ndarray:
     return np.where(~found, np.nan, np.where(i == 0, t[0], at))
 
 
+def _batch(t: Any, y: Any, target: Any
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``t`` (T,), ``y`` (B, T) and ``target`` broadcast to (B,), as float arrays.
+
+    Raises:
+        ValueError: ``t`` is empty or ``y`` is not (B, T).
+    """
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if t.ndim != 1 or t.size == 0 or y.ndim != 2 or y.shape[1] != t.size:
+        raise ValueError(f"t must be (T,) with T > 0 and y (B, T), got shapes {t.shape} "
+                         f"and {y.shape}")
+    return t, y, np.broadcast_to(np.asarray(target, dtype=float), (y.shape[0],))
+
+
 def step_info_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | float,
                     settle_band: float = 0.02, rise_limits: tuple[float, float] = (0.1, 0.9),
                     ) -> StepInfoBatch:
@@ -213,14 +227,8 @@ def step_info_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | float,
     Raises:
         ValueError: ``t`` is empty or ``y`` is not (B, T).
     """
-    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
-    if t.ndim != 1 or t.size == 0 or y.ndim != 2 or y.shape[1] != t.size:
-        raise ValueError(f"t must be (T,) with T > 0 and y (B, T), got shapes {t.shape} "
-                         f"and {y.shape}")
-    B = y.shape[0]
-    target = np.broadcast_to(np.asarray(target, dtype=float), (B,))
-    rows = np.arange(B)
-    last = t.size - 1
+    t, y, target = _batch(t, y, target)
+    B, rows, last = y.shape[0], np.arange(y.shape[0]), t.size - 1
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         finite = np.isfinite(y).all(axis=1)
         y0 = y[:, 0]
@@ -280,14 +288,8 @@ def settling_overshoot_batch(t: np.ndarray, y: np.ndarray, target: np.ndarray | 
     Raises:
         ValueError: ``t`` is empty or ``y`` is not (B, T).
     """
-    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
-    if t.ndim != 1 or t.size == 0 or y.ndim != 2 or y.shape[1] != t.size:
-        raise ValueError(f"t must be (T,) with T > 0 and y (B, T), got shapes {t.shape} "
-                         f"and {y.shape}")
-    B = y.shape[0]
-    target = np.broadcast_to(np.asarray(target, dtype=float), (B,))
-    rows = np.arange(B)
-    last = t.size - 1
+    t, y, target = _batch(t, y, target)
+    B, rows, last = y.shape[0], np.arange(y.shape[0]), t.size - 1
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         y0 = y[:, 0]
         ymax, ymin = y.max(axis=1), y.min(axis=1)
