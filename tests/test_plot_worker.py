@@ -206,9 +206,12 @@ def test_the_child_ends_with_its_parent(tmp_path: Path):
                 os.kill(child, 0)
             except ProcessLookupError:
                 break
-            with open(f"/proc/{child}/stat") as f:  # a zombie waiting for init is gone too
-                if f.read().split(") ")[1].startswith("Z"):
-                    break
+            try:
+                with open(f"/proc/{child}/stat") as f:  # a zombie waiting for init: gone too
+                    if f.read().split(") ")[1].startswith("Z"):
+                        break
+            except FileNotFoundError:  # reaped between the two looks
+                break
             time.sleep(0.05)
         else:
             pytest.fail(f"the child {child} still runs 5 s after its parent was killed")
