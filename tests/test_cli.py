@@ -444,3 +444,24 @@ def test_robots_lists_every_available_robot():
     assert rows["arm3dof"] == "3" and rows["arm3dof-rods"] == "3"
     for name, joints in rows.items():
         assert joints == "?" or int(joints) >= 1, name
+
+
+@pytest.mark.parametrize("extra", [["--robot", "ur5"], ["--scenario", "FILE"]])
+def test_the_run_tune_suggests_runs_as_printed(tmp_path, monkeypatch, no_figures, extra):
+    """A review: for a scenario file tune suggested `arm3dof run NAME` (unknown scenario)
+    and for another arm it dropped the robot; the suggested command now runs as printed."""
+    import shlex
+
+    monkeypatch.chdir(tmp_path)
+    if extra[-1] == "FILE":
+        (tmp_path / "s2.toml").write_text(
+            'duration = 1.0\nh = 0.01\n[initial]\nq = [5.0, 0.5, 1.0]\n'
+            '[reference]\nkind = "step"\ntarget = [6.0, 2.0, 3.0]\n')
+        extra = ["--scenario", "s2.toml"]
+    code, stdout, err = cli(["tune", "asta", *extra, "--swarm", "4", "--iters", "1",
+                             "--duration", "0.5", "--out", "t"])
+    assert code == 0, err
+    line = next(x for x in stdout.splitlines() if "(use: arm3dof run " in x)
+    suggested = shlex.split(line.split("(use: arm3dof ", 1)[1].split(")", 1)[0])
+    code, _, err = cli([*suggested, "--out", "r"])
+    assert code == 0, err

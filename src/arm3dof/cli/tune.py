@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -147,8 +148,11 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
     elif run.default_cost is not None:
         print(f"\ndefault gains: J = {run.default_cost:.6g} (w = {cfg.w:g}), tuned: "
               f"{best} (no published preset for {cls.name} on {sc.robot.name})")
-    print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {sc.scenario.name} --controller "
-          f"{cls.source} --gains {out / 'gains.toml'}), " + ", ".join(run.files[1:]))
+    again = " ".join(shlex.quote(str(a)) for a in (
+        args.scenario, "--controller", cls.source, *_robot_argv(args.argv), "--gains",
+        out / "gains.toml"))
+    print(f"\nwrote {out}/\n  gains.toml (use: arm3dof run {again}), "
+          + ", ".join(run.files[1:]))
     if not (args.plots or args.report):
         over = (f"the {run.preset_label} gains'" if run.published is not None
                 else "the default gains'"
@@ -156,6 +160,23 @@ def _tune(args: argparse.Namespace, plan: tuning.TuningPlan, out: Path) -> int:
         print("  (--plots also draws the convergence" + (
             f" and the tuned response over {over})" if over else " and the tuned response)"))
     return 0
+
+
+#: the options that choose the robot and the time grid, repeated in the suggested ``run``
+_ROBOT_OPTIONS = ("--robot", "--urdf", "--joints", "--package-dir", "--lock-joints", "--h",
+                  "--duration", "--substeps")
+
+
+def _robot_argv(argv: list[str]) -> list[str]:
+    """The robot and time options of ``argv`` (``--robot ur5``, ``--h=0.005``, ...), in
+    order."""
+    out: list[str] = []
+    for i, a in enumerate(argv):
+        if a in _ROBOT_OPTIONS and i + 1 < len(argv):
+            out += [a, argv[i + 1]]
+        elif a.startswith(tuple(f"{o}=" for o in _ROBOT_OPTIONS)):
+            out.append(a)
+    return out
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
