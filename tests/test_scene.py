@@ -329,18 +329,28 @@ def with_server(monkeypatch):
     monkeypatch.setattr(server, "_render_in_process", _no_handler)
 
 
-def test_a_scene_file_starts_no_server_and_matches_the_servers_bytes(tmp_path: Path, arm,
-                                                                      monkeypatch):
+def test_a_scene_file_starts_no_server_and_holds_the_servers_commands(tmp_path: Path, arm,
+                                                                       monkeypatch):
+    """The page made in this process holds what a meshcat server's page holds — the same
+    commands, in the same order, and the same viewer — in a page of arm3dof's own."""
+    import re
+
+    from arm3dof.viz.scene import page
+
     rec = _Recorder(monkeypatch)
     t, q = synthetic(101)
     tracks = [SceneTrack("a", q), SceneTrack("b", q[::-1].copy())]
     here = build_scene_html(arm, t, tracks, q_ref=q, title="same")
-    assert rec.procs == []  # meshcat's handler ran in this process
+    assert rec.procs == []  # the commands were kept in this process
     with monkeypatch.context() as m:
         m.setattr(server, "_render_in_process", _no_handler)
         served = build_scene_html(arm, t, tracks, q_ref=q, title="same")
     assert len(rec.procs) == 1 and _gone(rec.procs[0])
-    assert here == served
+    cmds = re.compile(r"var cmds = (\[.*?\]);", re.S)
+    assert cmds.search(here) and cmds.search(here).group(1) == cmds.search(served).group(1)
+    viewer = server._viewer_js()
+    assert here.count(viewer) == served.count(viewer) == 1
+    assert page.scene_metadata(here) == page.scene_metadata(served)
 
 
 def test_a_scene_file_imports_none_of_meshcats_server_and_meshcat_still_imports_whole():

@@ -179,48 +179,43 @@ def _viewer_js() -> str:
         return f.read()
 
 
-#: meshcat's static page (``ZMQWebSocketBridge.handle_zmq``'s ``get_scene`` in meshcat
-#: 0.3.2), its replay of the commands and its viewer inlined.
-_STATIC_HTML = """
-                <!DOCTYPE html>
-                <html>
-                    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
-                    <body>
-                        <div id="meshcat-pane">
-                        </div>
-                        <script>
-                            {mainminjs}
-                        </script>
-                        <script>
-                            var viewer = new MeshCat.Viewer({pane});
-                            {commands}
-                        </script>
-                         <style>
-                            body {{margin: 0; }}
-                            #meshcat-pane {{
-                                width: 100vw;
-                                height: 100vh;
-                                overflow: hidden;
-                            }}
-                        </style>
-                        <script id="embedded-json"></script>
-                    </body>
-                </html>
-            """
-_PANE_JS = 'document.getElementById("meshcat-pane")'
+#: The static page this process writes: meshcat's viewer inlined, then one data-URL fetch
+#: per stored command (the form :mod:`.page` reads the commands back from, as it reads a
+#: server's page), in a window-filling pane.
+_STATIC_HTML = """<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>3-D scene</title>
+<style>
+body {{ margin: 0; }}
+#scene-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+</style>
+</head>
+<body>
+<div id="scene-pane"></div>
+<script>
+{mainminjs}
+</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("scene-pane"));
+{commands}
+</script>
+</body>
+</html>
+"""
 
-_COMMAND_JS = """
-fetch("data:application/octet-binary;base64,{}")
-    .then(res => res.arrayBuffer())
-    .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));
-    """
+_COMMAND_JS = (
+    'fetch("data:application/octet-binary;base64,{}")'
+    "\n  .then(res => res.arrayBuffer())"
+    "\n  .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));\n")
 
 
 class _StaticWindow:
     """Stands for meshcat's server in this process: keeps each command in meshcat's scene
-    tree as the server's handler does, and writes the server's static page. The same
-    commands give the same bytes as a server process (tests/test_scene.py), without its
-    sockets, its web server or the modules they need."""
+    tree as the server's handler does, and writes a static page of this module's
+    (:data:`_STATIC_HTML`) with the commands a server's page would hold, in its order
+    (tests/test_scene.py), without its sockets, its web server or the modules they need."""
 
     def __init__(self) -> None:
         from meshcat.servers.tree import SceneTree
@@ -263,8 +258,7 @@ class _StaticWindow:
             blobs = [node.object, *node.properties, node.transform, node.animation]
             parts += [_COMMAND_JS.format(base64.b64encode(b).decode("ascii"))
                       for b in blobs if b is not None]
-        return _STATIC_HTML.format(mainminjs=_viewer_js(), pane=_PANE_JS,
-                                   commands="".join(parts))
+        return _STATIC_HTML.format(mainminjs=_viewer_js(), commands="".join(parts))
 
 
 class _StaticVisualizer:
