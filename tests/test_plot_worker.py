@@ -11,7 +11,7 @@ import pytest
 
 from arm3dof.model.perturbations import Pulse
 from arm3dof.viz.plots import write_figure_set
-from arm3dof.viz.plots.worker import SHARES, FigureWorker, start_workers
+from arm3dof.viz.plots.worker import FigureWorker, start_worker
 from test_plots import make_result, three
 
 
@@ -87,17 +87,19 @@ def test_write_run_draws_here_what_a_gone_child_did_not(tmp_path: Path):
     assert worker is not None
     worker._proc.kill()
     worker._proc.wait()
-    alive = FigureWorker.start()
-    assert alive is not None
-    files = write_run(exp, tmp_path / "run", figures=[worker, alive])
+    files = write_run(exp, tmp_path / "run", figures=worker)
     worker.close()
-    assert _gone(alive)  # it drew its share and ended
     names = [p.name for p in files]
     assert names[:3] == ["trajectory.csv", "metrics.json", "manifest.json"]
     assert "overview.png" in names and all(p.is_file() for p in files)
+    alive = FigureWorker.start()
+    assert alive is not None
+    drawn = write_run(exp, tmp_path / "child", figures=alive)
+    assert _gone(alive)  # it drew the set and ended
     plain = write_run(exp, tmp_path / "plain")
-    assert _bytes([p for p in files if p.suffix == ".png"]) == _bytes(
-        [p for p in plain if p.suffix == ".png"])
+    for got in (files, drawn):
+        assert _bytes([p for p in got if p.suffix == ".png"]) == _bytes(
+            [p for p in plain if p.suffix == ".png"])
 
 
 def test_the_run_command_draws_its_figures_in_a_child(tmp_path: Path):
@@ -115,42 +117,17 @@ def test_the_run_command_draws_its_figures_in_a_child(tmp_path: Path):
     assert (tmp_path / "r" / "overview.png").is_file()
 
 
-def test_the_shares_make_the_set_once():
-    from arm3dof.viz.plots.runs import FIGURE_SET
-
-    for shares in SHARES.values():
-        names = [n for share in shares for n in share]
-        assert sorted(names) == sorted(FIGURE_SET) and len(names) == len(set(names))
-
-
-def test_two_children_write_the_bytes_of_one_set(tmp_path: Path):
-    runs = three()
-    workers = [w for w in (FigureWorker.start(), FigureWorker.start()) if w is not None]
-    assert len(workers) == 2
-    (tmp_path / "child").mkdir()
-    try:
-        for w, share in zip(workers, SHARES[2], strict=True):
-            assert w.submit(runs, tmp_path / "child", only=share)
-        child = [p for w in workers for p in (w.result() or [])]
-    finally:
-        for w in workers:
-            w.close()
-    here = write_figure_set(runs, tmp_path / "here")
-    assert _bytes(child) == _bytes(here)
-
-
-@pytest.mark.parametrize(("cores", "busy", "n", "started"), [
-    (2, 0.0, 1, 1), (2, 1.0, 1, 0), (2, 0.0, 2, 0), (4, 1.0, 2, 2), (4, 2.0, 2, 0),
-    (1, 0.0, 1, 0)])
-def test_a_child_is_started_only_where_a_core_is_idle(monkeypatch, cores, busy, n, started):
+@pytest.mark.parametrize(("cores", "busy", "started"), [
+    (2, 0.0, True), (2, 1.0, False), (4, 2.0, True), (4, 3.0, False), (1, 0.0, False)])
+def test_a_child_is_started_only_where_a_core_is_idle(monkeypatch, cores, busy, started):
     """Beside a busy process on two cores a child's start-up competes with the command (it
-    ended ~0.2 s later than drawing in-process): children only for idle cores."""
+    ended ~0.2 s later than drawing in-process): a child only for an idle core."""
     import arm3dof.viz.plots.worker as worker
 
     monkeypatch.setattr(worker.os, "sched_getaffinity", lambda pid: set(range(cores)))
     monkeypatch.setattr(worker, "_busy_elsewhere", lambda: busy)
     monkeypatch.setattr(worker.FigureWorker, "start", classmethod(lambda cls: _Fake()))
-    assert len(start_workers(n)) == started
+    assert (start_worker() is not None) == started
 
 
 class _Fake:

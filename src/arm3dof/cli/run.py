@@ -55,20 +55,20 @@ def _freeze_at_exit() -> None:
 
 
 def _run(args: argparse.Namespace, compare: bool) -> int:
-    from ..viz.plots.worker import start_workers
+    from ..viz.plots.worker import start_worker
 
     _freeze_at_exit()
     # the figures are drawn by a child process, started first: it imports matplotlib
     # while this one loads the library and simulates, and draws while it writes the scene
-    figures = start_workers()
+    figures = start_worker()
     try:
         return _run_with(args, compare, figures)
     finally:
-        for worker in figures:
-            worker.close()
+        if figures is not None:
+            figures.close()
 
 
-def _run_with(args: argparse.Namespace, compare: bool, figures: list[FigureWorker]) -> int:
+def _run_with(args: argparse.Namespace, compare: bool, figures: FigureWorker | None) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir

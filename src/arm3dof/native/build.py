@@ -393,7 +393,7 @@ def _guarded(trace: Callable[[], str | None] | None) -> str | None:
         return None
     try:
         return trace()
-    except Exception as exc:  # noqa: BLE001 - whatever a plug-in's module holds
+    except Exception as exc:  # noqa: BLE001 - whatever a law instance holds
         log.info("no trace key (%s: %s)", type(exc).__name__, exc)
         return None
 

@@ -252,42 +252,10 @@ def _figure_args(exp: Experiment) -> dict[str, Any]:
     return {"disturbance_window": dist.pulses if dist and dist.pulses else None}
 
 
-def _write_figures(exp: Experiment, out: Path,
-                   only: Sequence[str] | None = None) -> list[Path]:
+def _write_figures(exp: Experiment, out: Path) -> list[Path]:
     from ..viz.plots import write_figure_set
 
-    return list(write_figure_set(exp.results, out, **_figure_args(exp), only=only))
-
-
-def _figures_by(workers: Sequence[FigureWorker], exp: Experiment, out: Path
-                ) -> list[tuple[FigureWorker, tuple[str, ...]]]:
-    """Hand each worker its share of the figure set; the workers that took theirs."""
-    from ..viz.plots.worker import SHARES
-
-    if len(workers) not in SHARES:
-        return []
-    return [(w, share) for w, share in zip(workers, SHARES[len(workers)], strict=True)
-            if w.submit(exp.results, out, **_figure_args(exp), only=share)]
-
-
-def _figures_from(taken: Sequence[tuple[FigureWorker, tuple[str, ...]]], exp: Experiment,
-                  out: Path) -> list[Path]:
-    """The figure set: what the workers wrote, and the rest drawn here, in the set's
-    order."""
-    from ..viz.plots.runs import FIGURE_SET
-
-    paths: list[Path] = []
-    done: set[str] = set()
-    for worker, share in taken:
-        got = worker.result()
-        if got is not None:
-            paths += got
-            done.update(share)
-    if not done:  # the whole set here
-        paths += _write_figures(exp, out)
-    elif rest := [n for n in FIGURE_SET if n not in done]:
-        paths += _write_figures(exp, out, only=rest)
-    return sorted(paths, key=lambda p: FIGURE_SET.index(p.stem))
+    return list(write_figure_set(exp.results, out, **_figure_args(exp)))
 
 
 def scene_tracks(exp: Experiment) -> list[Any]:
@@ -322,13 +290,13 @@ def _write_scene(exp: Experiment, out: Path, speed: float | None) -> Path:
 
 def write_run(exp: Experiment, out: Path, *, kind: str = "run", scene: bool = False,
               report: bool = False, command: Sequence[str] = (),
-              speed: float | None = None, figures: Sequence[FigureWorker] = ()) -> list[Path]:
+              speed: float | None = None, figures: FigureWorker | None = None) -> list[Path]:
     """Write the run directory ``out``: trajectory, metrics, manifest, figures, and the 3-D
     scene and report if asked; staged, so ``out`` appears only when complete. ``speed`` is
     the scene's initial playback speed (1 = real time, in (0, 10]; None: the scene's default,
-    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`). ``figures``: started workers
-    (:func:`~arm3dof.viz.plots.worker.start_workers`) draw the figures meanwhile (else, or
-    what one fails to draw, is drawn here); they are ended if the run fails.
+    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`). ``figures``: a started worker
+    (:func:`~arm3dof.viz.plots.worker.start_worker`) draws the figures meanwhile (drawn
+    here without one, or when it fails); it is ended if the run fails.
 
     Returns:
         The files written, in ``out``.
@@ -337,12 +305,15 @@ def write_run(exp: Experiment, out: Path, *, kind: str = "run", scene: bool = Fa
     with stage:
         try:
             names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
-            taken = _figures_by(figures, exp, stage.dir)
+            given = figures is not None and figures.submit(exp.results, stage.dir,
+                                                           **_figure_args(exp))
             scene_file = _write_scene(exp, stage.dir, speed).name if scene else None
-            names += [p.name for p in _figures_from(taken, exp, stage.dir)]
+            drawn = figures.result() if given and figures is not None else None
+            names += [p.name for p in (_write_figures(exp, stage.dir) if drawn is None
+                                       else drawn)]
         except BaseException:
-            for worker in figures:  # before the staging directory goes
-                worker.close()
+            if figures is not None:  # before the staging directory goes
+                figures.close()
             raise
         if scene_file is not None:
             names.append(scene_file)

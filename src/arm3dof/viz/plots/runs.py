@@ -10,13 +10,10 @@ import numpy as np
 
 from arm3dof.simulate import SimResult
 
-__all__ = ["FIGURE_SET", "JointSelector", "Runs"]
+__all__ = ["JointSelector", "Runs"]
 
 JointSelector = int | str | Sequence[int | str] | None
 Runs = Mapping[str, SimResult] | SimResult
-#: The figures of :func:`~.writing.write_figure_set`, in its order (``sliding`` only when
-#: some run has a sliding variable).
-FIGURE_SET = ("positions", "torques", "velocities", "errors", "sliding", "overview")
 
 
 def _as_runs(runs: Runs) -> dict[str, SimResult]:

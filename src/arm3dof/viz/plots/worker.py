@@ -26,40 +26,24 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .runs import FIGURE_SET
-
-__all__ = ["SHARES", "FigureWorker", "start_workers"]
+__all__ = ["FigureWorker", "start_worker"]
 
 logger = logging.getLogger(__name__)
 
 
-#: How the figure set is shared among one or two children (each share drawn in its order,
-#: on one recycled figure): about the same time each.
-SHARES: dict[int, tuple[tuple[str, ...], ...]] = {
-    1: (FIGURE_SET,),
-    2: (("positions", "torques", "velocities", "errors"), ("sliding", "overview")),
-}
-
-
-def start_workers(n: int = 1) -> list[FigureWorker]:
-    """``n`` children (1 or 2) for a figure set on a machine with more than one core and
-    ``n`` of them idle (:func:`_busy_elsewhere`), else none (nothing to gain: the figures
-    are drawn in this process). One by
-    default: on two cores, a second child's start-up (Python, NumPy, matplotlib: about
-    half a second of CPU) costs about what drawing half the set beside the first saves,
-    and more than that when another process keeps a core busy."""
+def start_worker() -> FigureWorker | None:
+    """A child for a run's figure set where it can gain: a machine with more than one core,
+    one of them idle (:func:`_busy_elsewhere`); else None (the figures are drawn in this
+    process). One child, not two: on two cores a second one's start-up (Python, NumPy,
+    matplotlib: about half a second of CPU) cost about what drawing half the set beside the
+    first saved, and more beside a busy process."""
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    if cores < 2 or n not in SHARES or _busy_elsewhere() > cores - 1 - n:
-        return []
-    workers = [w for w in (FigureWorker.start() for _ in range(n)) if w is not None]
-    if len(workers) != n:  # keep none rather than part: the shares are made for n
-        for w in workers:
-            w.close()
-        return []
-    return workers
+    if cores < 2 or _busy_elsewhere() > cores - 2:
+        return None
+    return FigureWorker.start()
 
 
 def _busy_elsewhere() -> float:
@@ -123,8 +107,8 @@ class FigureWorker:
 
     def submit(self, runs: Mapping[str, Any], out: Path, **kwargs: Any) -> bool:
         """Hand the child the figure set of ``runs`` (label -> SimResult) to write into
-        ``out`` (``kwargs``: the other arguments of :func:`~.writing.write_figure_set`,
-        ``only`` its share of the set); False if it cannot be given. ``out`` must exist:
+        ``out`` (``kwargs``: the other arguments of :func:`~.writing.write_figure_set`);
+        False if it cannot be given. ``out`` must exist:
         the child never makes it, so a run given up meanwhile leaves nothing. The job is
         written by a thread of this process: the child reads it when its imports are
         done, and this one goes on meanwhile."""

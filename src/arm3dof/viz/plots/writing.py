@@ -8,7 +8,7 @@ import gc
 import io
 import logging
 import os
-from collections.abc import Collection, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +18,10 @@ from arm3dof.outputs import atomic_write_bytes
 
 from .joints import FIGURES, _per_joint_figure
 from .overview import plot_overview
-from .runs import FIGURE_SET, Runs, _as_runs
+from .runs import Runs, _as_runs
 from .window import DisturbanceWindows, Zoom
 
-__all__ = ["DEFAULT_DPI", "FIGURE_SET", "save_figure", "write_figure_set"]
+__all__ = ["DEFAULT_DPI", "save_figure", "write_figure_set"]
 
 logger = logging.getLogger(__name__)
 
@@ -70,8 +70,7 @@ def _collector_paused() -> Iterator[None]:
 
 def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = "", *,
                      run_index: int = 0, dpi: int = DEFAULT_DPI, zoom: Zoom = "auto",
-                     disturbance_window: DisturbanceWindows = None,
-                     only: Collection[str] | None = None) -> list[Path]:
+                     disturbance_window: DisturbanceWindows = None) -> list[Path]:
     """Write the figure set as PNGs, each atomically.
 
     Files: ``positions.png``, ``torques.png``, ``velocities.png``, ``errors.png``,
@@ -90,7 +89,6 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
         disturbance_window: the disturbance windows to shade: ``(t0, t1)`` [s], pulses
             (objects with ``start``/``end`` [s] and ``joints``, e.g. a scenario's
             ``disturbance.pulses``) or a sequence of those.
-        only: the names (of :data:`FIGURE_SET`) to write, the others left out; None: all.
 
     Returns:
         The written paths, in the order above.
@@ -100,9 +98,6 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
     names = ["positions", "torques", "velocities", "errors"]
     if any(res.s is not None for res in rs.values()):
         names.append("sliding")
-    overview = only is None or "overview" in only
-    if only is not None:
-        names = [n for n in names if n in only]
     marks: dict[str, Any] = {"run_index": run_index, "zoom": zoom,
                              "disturbance_window": disturbance_window}
     paths = []
@@ -111,8 +106,7 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
         for name in names:  # each drawn on the previous one's figure (.recycle)
             fig = _per_joint_figure(rs, **FIGURES[name], joint=None, **marks, reuse=fig)
             paths.append(save_figure(fig, out / f"{prefix}{name}.png", dpi=dpi))
-        if overview:
-            paths.append(save_figure(plot_overview(rs, **marks),
-                                     out / f"{prefix}overview.png", dpi=dpi))
+        paths.append(save_figure(plot_overview(rs, **marks), out / f"{prefix}overview.png",
+                                 dpi=dpi))
     logger.info("wrote %d figures to %s", len(paths), out)
     return paths
