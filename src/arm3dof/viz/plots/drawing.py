@@ -4,8 +4,7 @@ the figure legend."""
 
 from __future__ import annotations
 
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -17,14 +16,15 @@ from matplotlib.lines import Line2D
 
 from arm3dof.simulate import SimResult
 
+from .content import figure_title as _title
+from .content import grid_shape as _grid
+from .content import unique_refs as _unique_refs
 from .style import _REF_STYLE
 
-__all__: list[str] = []
+__all__ = ["_grid", "_title", "_unique_refs"]
 
 _DIVERGED_GID = "arm3dof-diverged"
 
-#: Maximum number of subplot columns in a per-joint grid.
-_MAX_COLS = 3
 
 
 def _new_figure(width: float, height: float, fixed: bool = False) -> Figure:
@@ -33,11 +33,6 @@ def _new_figure(width: float, height: float, fixed: bool = False) -> Figure:
     fig = Figure(figsize=(width, height), layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     return fig
-
-
-def _grid(n: int) -> tuple[int, int]:
-    ncols = min(n, _MAX_COLS)
-    return math.ceil(n / ncols), ncols
 
 
 def _joint_axes(fig: Figure, n: int) -> list[Axes]:
@@ -49,11 +44,6 @@ def _joint_axes(fig: Figure, n: int) -> list[Axes]:
         first = first or ax
         axes.append(ax)
     return axes
-
-
-def _title(runs: Mapping[str, SimResult], what: str) -> str:
-    scenarios = {res.scenario for res in runs.values() if res.scenario}
-    return f"{what} — {scenarios.pop()}" if len(scenarios) == 1 else what
 
 
 def _draw(ax: Axes, t: np.ndarray, y: np.ndarray, n: int, color: str, label: str,
@@ -69,20 +59,6 @@ def _draw(ax: Axes, t: np.ndarray, y: np.ndarray, n: int, color: str, label: str
     (line,) = ax.plot(t[:n], y, color=color, linestyle=style[0], linewidth=style[1],
                       label=label, **kw)
     return line
-
-
-def _unique_refs(runs: Mapping[str, SimResult], attr: str) -> list[tuple[str, SimResult]]:
-    refs: list[tuple[str, SimResult]] = []
-    for label, res in runs.items():
-        r = getattr(res, attr)
-        same = any(
-            getattr(o, attr).shape == r.shape and o.t.shape == res.t.shape
-            and np.allclose(getattr(o, attr), r, equal_nan=True) and np.allclose(o.t, res.t)
-            for _, o in refs
-        )
-        if not same:
-            refs.append((label, res))
-    return refs
 
 
 def _draw_refs(ax: Axes, refs: Sequence[tuple[str, SimResult]], attr: str, j: int) -> None:

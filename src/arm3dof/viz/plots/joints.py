@@ -75,7 +75,7 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
             ax.set_xlabel("time [s]")
     for ax, j in zip(axes, joints, strict=True):
         finish_panel(ax, view, j, label=True)
-    view.title(fig, _title(rs, what))
+    fig.suptitle(view.title_text(_title(rs, what), fig.get_figwidth()))
     _legend(fig, axes)
     fit_grid(fig, [axes[r * ncols:(r + 1) * ncols] for r in range(nrows)])
     return fig

@@ -21,6 +21,17 @@ from matplotlib.patches import Rectangle
 from matplotlib.text import Text
 from matplotlib.transforms import Bbox, BboxTransform, BboxTransformTo, TransformedBbox
 
+from .content import (
+    INSET_H,
+    INSET_W,
+    fit_limits,
+    inset_limits,
+    limit_too_far,
+    peak_of,
+    place_inset,
+    time_limits,
+    visible_y,
+)
 from .drawing import _DIVERGED_GID
 from .window import _Band, _Window
 
@@ -33,11 +44,6 @@ _LIMIT_STYLE: dict[str, Any] = {"colors": "#9b2226", "linestyles": (0, (1.2, 1.6
                                 "linewidths": 1.3, "zorder": 2.5}
 _INSET_EDGE = "#6c757d"
 _ZOOM_SHADE: dict[str, Any] = {"color": "#adb5bd", "alpha": 0.35, "linewidth": 0, "zorder": 0.4}
-#: Inset size as fractions of its axes (width, height) and its margin.
-_INSET_W, _INSET_H, _INSET_M = 0.42, 0.38, 0.03
-#: A torque limit further out than this multiple of the largest torque shown is not drawn
-#: inside the axes (it would squash the torques); its value goes into the axes title.
-_LIMIT_REACH = 1.5
 
 #: Legend labels of the marks.
 DISTURBANCE_LABEL = "disturbance"
@@ -76,9 +82,7 @@ def mark_limit(ax: Axes, limit: float | None, t0: float, t1: float) -> float | N
     """
     if limit is None or not np.isfinite(limit) or limit <= 0:
         return None
-    y = _visible_y(ax.lines, t0, t1, diverged=False)
-    top = float(np.max(np.abs(y))) if y.size else 0.0
-    if top > 0 and limit > _LIMIT_REACH * top:
+    if limit_too_far(_triples(ax.lines), float(limit), t0, t1):
         return float(limit)
     ax.hlines([-limit, limit], t0, t1, label=_label(ax, LIMIT_LABEL), **_LIMIT_STYLE)
     return None
@@ -87,51 +91,27 @@ def mark_limit(ax: Axes, limit: float | None, t0: float, t1: float) -> float | N
 def mark_peaks(ax: Axes, lines: Sequence[Line2D]) -> None:
     """A triangle on the largest ``|y|`` of each line, in its colour."""
     for ln in lines:
-        x = np.asarray(ln.get_xdata(), dtype=float)
-        y = np.asarray(ln.get_ydata(), dtype=float)
-        ok = np.isfinite(y)
-        if not ok.any():
+        p = peak_of(np.asarray(ln.get_xdata(), dtype=float),
+                    np.asarray(ln.get_ydata(), dtype=float))
+        if p is None:
             continue
-        k = int(np.nanargmax(np.where(ok, np.abs(y), np.nan)))
-        ax.scatter([x[k]], [y[k]], marker="v" if y[k] >= 0 else "^", s=30,
+        x, y = p
+        ax.scatter([x], [y], marker="v" if y >= 0 else "^", s=30,
                    color=ln.get_color(), edgecolors="black", linewidths=0.6, zorder=4,
                    label=_label(ax, PEAK_LABEL), clip_on=False)
+
+
+def _triples(lines: Sequence[Line2D]) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    """The data of ``lines`` as :mod:`.content` takes it: ``(x, y, diverged)``."""
+    return [(np.asarray(ln.get_xdata(), dtype=float), np.asarray(ln.get_ydata(), dtype=float),
+             ln.get_gid() == _DIVERGED_GID) for ln in lines]
 
 
 def _visible_y(lines: Sequence[Line2D], t0: float, t1: float, *, diverged: bool | None
                ) -> np.ndarray:
     """The finite y values of ``lines`` between ``t0`` and ``t1`` (only the diverged runs'
     lines, only the others', or all for ``diverged=None``)."""
-    out = []
-    for ln in lines:
-        if diverged is not None and (ln.get_gid() == _DIVERGED_GID) != diverged:
-            continue
-        x = np.asarray(ln.get_xdata(), dtype=float)
-        y = np.asarray(ln.get_ydata(), dtype=float)
-        sel = (x >= t0) & (x <= t1) & np.isfinite(y)
-        out.append(y[sel])
-    return np.concatenate(out) if out else np.empty(0)
-
-
-def _limits_of(ok: np.ndarray, div: np.ndarray, levels: Sequence[float] = ()
-               ) -> tuple[float, float] | None:
-    """Padded y-limits for the values ``ok`` (runs that did not diverge, references) and
-    ``div`` (diverged runs, shown up to one extra span) and the ``levels``; None if empty."""
-    base = ok if ok.size else div
-    if base.size == 0:
-        return None
-    lo, hi = float(base.min()), float(base.max())
-    if ok.size and div.size:
-        span = hi - lo if hi > lo else max(abs(hi), 1.0)
-        lo = max(min(lo, float(div.min())), lo - span)
-        hi = min(max(hi, float(div.max())), hi + span)
-    for v in levels:
-        lo, hi = min(lo, float(v)), max(hi, float(v))
-    if hi - lo <= 1e-12 * max(1.0, abs(lo), abs(hi)):  # a flat line: some room around it
-        d = 0.05 * abs(hi) if hi != 0 else 0.05
-        lo, hi = lo - d, hi + d
-    pad = 0.06 * (hi - lo)
-    return lo - pad, hi + pad
+    return visible_y(_triples(lines), t0, t1, diverged=diverged)
 
 
 def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
@@ -139,8 +119,7 @@ def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
     diverge and the references, widened to show a diverged run up to one extra span on
     either side (beyond that its line runs off the axes), and the ``levels`` (e.g. the
     torque limits, the band edges)."""
-    lims = _limits_of(_visible_y(ax.lines, t0, t1, diverged=False),
-                      _visible_y(ax.lines, t0, t1, diverged=True), levels)
+    lims = fit_limits(_triples(ax.lines), t0, t1, levels)
     if lims is not None:
         ax.set_ylim(*lims)
 
@@ -148,54 +127,19 @@ def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
 def set_time_range(ax: Axes, t0: float, t1: float) -> None:
     """X-limits ``t0 .. t1`` [s] with a little room on the left, so values at ``t0`` (the
     torque peaks of a step) do not sit on the axis."""
-    ax.set_xlim(t0 - 0.015 * (t1 - t0), t1)
+    ax.set_xlim(*time_limits(t0, t1))
 
 
 # ----------------------------------------------------------------------------- inset
 
 
-def _corners() -> list[tuple[float, float]]:
-    """Lower-left corners of the candidate inset boxes (axes fractions), preferred first."""
-    x_right, x_left = 1 - _INSET_W - _INSET_M, _INSET_M + 0.02
-    y_top, y_bottom = 1 - _INSET_H - _INSET_M, _INSET_M
-    return [(x_right, y_top), (x_right, y_bottom), (x_left, y_top), (x_left, y_bottom)]
-
-
 def _place_inset(ax: Axes) -> tuple[float, float]:
     """The inset's corner that covers no data, the y-limits widened if no corner is free
-    (on the side that needs the least room)."""
-    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-    xs, ys = [], []
-    for ln in ax.lines:
-        x = np.asarray(ln.get_xdata(), dtype=float)
-        y = np.asarray(ln.get_ydata(), dtype=float)
-        sel = np.isfinite(y) & (x >= x0) & (x <= x1)
-        xs.append((x[sel] - x0) / (x1 - x0))
-        ys.append((y[sel] - y0) / (y1 - y0))
-    fx = np.concatenate(xs) if xs else np.empty(0)
-    fy = np.concatenate(ys) if ys else np.empty(0)
-    pad = 0.03
-    best: tuple[float, int, tuple[float, float], tuple[float, float]] | None = None
-    for rank, (cx, cy) in enumerate(_corners()):
-        in_x = (fx >= cx - pad) & (fx <= cx + _INSET_W + pad)
-        col = fy[in_x & (fy <= 1.0) & (fy >= 0.0)]
-        top = cy > 0.5
-        if top:  # the data under the box must stay below its bottom edge
-            need = float(col.max()) if col.size else 0.0
-            room = cy - pad
-            grow = max(1.0, need / room) if room > 0 else np.inf
-            lims = (y0, y0 + (y1 - y0) * grow)
-        else:  # ... above its top edge
-            need = 1.0 - float(col.min()) if col.size else 0.0
-            room = 1.0 - (cy + _INSET_H + pad)
-            grow = max(1.0, need / room) if room > 0 else np.inf
-            lims = (y1 - (y1 - y0) * grow, y1)
-        if best is None or grow < best[0] - 1e-9:
-            best = (grow, rank, (cx, cy), lims)
-    assert best is not None
-    if best[0] > 1.0:
-        ax.set_ylim(*best[3])
-    return best[2]
+    (on the side that needs the least room; :func:`.content.place_inset`)."""
+    corner, wider = place_inset(_triples(ax.lines), ax.get_xlim(), ax.get_ylim())
+    if wider is not None:
+        ax.set_ylim(*wider)
+    return corner
 
 
 class Inset(Artist):
@@ -277,9 +221,8 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
     """
     remove_inset(ax)
     cx, cy = _place_inset(ax)
-    bounds = (cx, cy, _INSET_W, _INSET_H)
-    ys = _visible_y(ax.lines, t0, t1, diverged=None)
-    ylim = _limits_of(ys, np.empty(0)) or (-1.0, 1.0)
+    bounds = (cx, cy, INSET_W, INSET_H)
+    ylim = inset_limits(_triples(ax.lines), t0, t1)
     ins = Inset(ax, bounds, (t0, t1), ylim)
     data, frac = ins.data_transform, ins.box_transform
     ins.add(Rectangle((0.0, 0.0), 1.0, 1.0, transform=frac, facecolor=(1.0, 1.0, 1.0, 0.92),

@@ -115,7 +115,7 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
                 ax.tick_params(axis="x", labelbottom=False)
     for k, ax in enumerate(axes):
         finish_panel(ax, view, k % nj, label=not narrow)
-    view.title(fig, _title(rs, "Overview"))
+    fig.suptitle(view.title_text(_title(rs, "Overview"), fig.get_figwidth()))
     _legend(fig, axes)
     fit_grid(fig, [axes[r * nj:(r + 1) * nj] for r in range(len(rows))])
     return fig

@@ -4,18 +4,11 @@ y-limits of what is shown, the zoom on the transient and the inset with the whol
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from arm3dof.simulate.result import SimResult
-
-from .drawing import _draw, _draw_refs, _unique_refs
+from .content import _Series, _View, limit_note, torque_limits
+from .drawing import _draw, _draw_refs
 from .marks import (
     add_inset,
     fit_y,
@@ -27,92 +20,12 @@ from .marks import (
 )
 from .marks import set_time_range as _set_time_range
 from .runs import _cut
-from .style import _colors, _styles
-from .window import DisturbanceWindows, Zoom, _Band, _Window, _windows, resolve_zoom, step_bands
 
-__all__: list[str] = []
+__all__ = ["_Series", "_View", "draw_panel", "finish_panel", "limit_note"]
 
 #: At most this many intervals between the time ticks (matplotlib's default gives twice as
 #: many, each a tick, a grid line and a label to draw).
 _TIME_BINS = 5
-
-
-@dataclass(frozen=True)
-class _View:
-    """What every axes of a figure shows: the time span, the zoom, the disturbance windows."""
-
-    t0: float  # the run's first and last sample time [s]
-    t1: float
-    zoom: tuple[float, float] | None
-    windows: list[_Window]
-    run_index: int
-
-    @staticmethod
-    def of(runs: Mapping[str, SimResult], run_index: int, zoom: Zoom,
-           disturbance_window: DisturbanceWindows) -> _View:
-        windows = _windows(disturbance_window)
-        t0 = min(float(r.t[0]) for r in runs.values())
-        t1 = max(float(r.t[-1]) for r in runs.values())
-        z = resolve_zoom(zoom, runs, run_index, windows)
-        return _View(t0, t1, z, windows, run_index)
-
-    @property
-    def shown(self) -> tuple[float, float]:
-        """The time span [s] the axes show."""
-        return self.zoom if self.zoom is not None else (self.t0, self.t1)
-
-    def title(self, fig: Figure, title: str) -> None:
-        """The figure's title, saying what is zoomed (on a second line if narrow)."""
-        if self.zoom is not None:
-            z0, z1 = self.zoom
-            span = (f"first {z1 - z0:g} s" if np.isclose(z0, self.t0)
-                    else f"{z0:g}–{z1:g} s")
-            note = f"{span} of {self.t1 - self.t0:g} s; insets: the whole run"
-            title += f"\n{note}" if fig.get_figwidth() < 8.0 else f" ({note})"
-        fig.suptitle(title)
-
-
-def _bands(runs: Mapping[str, SimResult], attr: str, run_index: int) -> dict[int, _Band]:
-    if attr == "q":
-        return step_bands(runs, run_index, error=False)
-    if attr == "e":
-        return step_bands(runs, run_index, error=True)
-    return {}
-
-
-def _limits(runs: Mapping[str, SimResult], j: int) -> list[float]:
-    """The distinct torque limits [N·m] of joint ``j`` among the runs."""
-    out: list[float] = []
-    for res in runs.values():
-        if res.torque_limit is None:
-            continue
-        lim = np.broadcast_to(np.asarray(res.torque_limit, dtype=float), (res.u.shape[-1],))
-        v = float(lim[j])
-        if np.isfinite(v) and v > 0 and not any(np.isclose(v, o) for o in out):
-            out.append(v)
-    return out
-
-
-@dataclass(frozen=True)
-class _Series:
-    """One quantity of the runs: ``attr`` of the results, its reference, its runs' look."""
-
-    runs: Mapping[str, SimResult]  # the runs drawn (those that have ``attr``)
-    attr: str
-    ref_attr: str | None
-    refs: Sequence[tuple[str, SimResult]]
-    colors: Mapping[str, str]
-    styles: Mapping[str, tuple[Any, float]]
-    bands: Mapping[int, _Band]
-
-    @staticmethod
-    def of(runs: Mapping[str, SimResult], attr: str, ref_attr: str | None,
-           run_index: int) -> _Series:
-        """``attr`` of the runs that have it; colours and styles from all ``runs``."""
-        drawn = {lab: res for lab, res in runs.items() if getattr(res, attr) is not None}
-        refs = _unique_refs(runs, ref_attr) if ref_attr else []
-        return _Series(drawn, attr, ref_attr, refs, _colors(runs), _styles(runs),
-                       _bands(runs, attr, run_index))
 
 
 def draw_panel(ax: Axes, view: _View, series: _Series, j: int) -> list[float]:
@@ -136,7 +49,7 @@ def draw_panel(ax: Axes, view: _View, series: _Series, j: int) -> list[float]:
     levels: list[float] = []
     if series.attr == "u":
         mark_peaks(ax, runs_lines)
-        for lim in _limits(series.runs, j):
+        for lim in torque_limits(series.runs, j):
             far = mark_limit(ax, lim, view.t0, view.t1)
             if far is None:
                 levels += [-lim, lim]
@@ -159,10 +72,3 @@ def finish_panel(ax: Axes, view: _View, j: int, label: bool) -> None:
         add_inset(ax, view.t0, view.t1, view.zoom, view.windows, j, label)
     else:
         remove_inset(ax)
-
-
-def limit_note(name: str, off_scale: Sequence[float]) -> str:
-    """An axes title with the torque limits not drawn, e.g. ``elbow · |u| ≤ 150 N·m``."""
-    if not off_scale:
-        return name
-    return f"{name} · |u| ≤ " + " / ".join(f"{v:g}" for v in off_scale) + " N·m"
