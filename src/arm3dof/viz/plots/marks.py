@@ -33,23 +33,30 @@ from .content import (
     visible_y,
 )
 from .drawing import _DIVERGED_GID
+from .style import (
+    BAND,
+    BAND_LABEL,
+    DISTURBANCE,
+    DISTURBANCE_LABEL,
+    INSET_EDGE,
+    INSET_TEXT,
+    LIMIT,
+    LIMIT_LABEL,
+    PEAK_LABEL,
+    ZOOM_SHADE,
+)
 from .window import _Band, _Window
 
 __all__ = ["Inset", "inset_of"]
 
-_DISTURBANCE_STYLE: dict[str, Any] = {"color": "#f4a261", "alpha": 0.25, "linewidth": 0,
-                                      "zorder": 0.5}
-_BAND_STYLE: dict[str, Any] = {"color": "#2a9d8f", "alpha": 0.2, "linewidth": 0, "zorder": 0.6}
-_LIMIT_STYLE: dict[str, Any] = {"colors": "#9b2226", "linestyles": (0, (1.2, 1.6)),
-                                "linewidths": 1.3, "zorder": 2.5}
-_INSET_EDGE = "#6c757d"
-_ZOOM_SHADE: dict[str, Any] = {"color": "#adb5bd", "alpha": 0.35, "linewidth": 0, "zorder": 0.4}
-
-#: Legend labels of the marks.
-DISTURBANCE_LABEL = "disturbance"
-BAND_LABEL = "2 % band"
-LIMIT_LABEL = "torque limit"
-PEAK_LABEL = "peak |u|"
+_DISTURBANCE_STYLE: dict[str, Any] = {"color": DISTURBANCE[0], "alpha": DISTURBANCE[1],
+                                      "linewidth": 0, "zorder": 0.5}
+_BAND_STYLE: dict[str, Any] = {"color": BAND[0], "alpha": BAND[1], "linewidth": 0,
+                               "zorder": 0.6}
+_LIMIT_STYLE: dict[str, Any] = {"colors": LIMIT[0], "linestyles": LIMIT[1],
+                                "linewidths": LIMIT[2], "zorder": 2.5}
+_ZOOM_SHADE: dict[str, Any] = {"color": ZOOM_SHADE[0], "alpha": ZOOM_SHADE[1],
+                               "linewidth": 0, "zorder": 0.4}
 
 
 def _label(ax: Axes, label: str) -> str:
@@ -238,13 +245,13 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
             linestyle=ln.get_linestyle(), linewidth=0.8 * float(ln.get_linewidth()),
             transform=data))))
     ins.add(Rectangle((0.0, 0.0), 1.0, 1.0, transform=frac, fill=False,
-                      edgecolor=_INSET_EDGE, linewidth=0.6), clip=False)
+                      edgecolor=INSET_EDGE, linewidth=0.6), clip=False)
     ins.add(Line2D([t0, zoom[1], t1], [ylim[0]] * 3, linestyle="none",
                    marker=MarkerStyle(TICKDOWN), markersize=2.0, color="black", markeredgewidth=0.8,
                    transform=data), clip=False)
     if label:
         ins.add(Text(0.03, 0.95, f"{t0:g}–{t1:g} s", transform=frac, fontsize=6,
-                     ha="left", va="top", color="#495057",
+                     ha="left", va="top", color=INSET_TEXT,
                      bbox={"boxstyle": "square,pad=0.15", "facecolor": "white",
                            "edgecolor": "none", "alpha": 0.8}), clip=False)
     ax.add_artist(ins)

@@ -13,6 +13,22 @@ from ..colors import CONTROLLER_COLORS, SINGLE_COLOR, controller_color, run_colo
 __all__ = ["CONTROLLER_COLORS", "LINE_STYLES", "SINGLE_COLOR", "controller_color"]
 
 
+#: The marks' colours and opacities: the disturbance windows, the 2 % band, the zoomed span
+#: in an inset; the torque limit's colour, dashes (matplotlib's ``(offset, on-off)`` [line
+#: widths]) and width [pt]; the inset's frame and text.
+DISTURBANCE = ("#f4a261", 0.25)
+BAND = ("#2a9d8f", 0.2)
+ZOOM_SHADE = ("#adb5bd", 0.35)
+LIMIT: tuple[str, Any, float] = ("#9b2226", (0, (1.2, 1.6)), 1.3)
+INSET_EDGE = "#6c757d"
+INSET_TEXT = "#495057"
+
+#: Legend labels of the marks.
+DISTURBANCE_LABEL = "disturbance"
+BAND_LABEL = "2 % band"
+LIMIT_LABEL = "torque limit"
+PEAK_LABEL = "peak |u|"
+
 _REF_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
 #: Line style and width of the runs, by their order in ``runs`` (cycled): overlapping curves

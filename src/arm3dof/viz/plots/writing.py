@@ -1,25 +1,22 @@
-"""Writing figures: :func:`save_figure` (one figure, atomically) and :func:`write_figure_set`
-(the figure set of some runs as PNGs)."""
+"""Writing figures: :func:`save_figure` (one matplotlib figure, atomically) and
+:func:`write_figure_set` (the figure set of some runs as PNGs, drawn by arm3dof's own
+renderer, :mod:`.raster`: no matplotlib imported)."""
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import io
 import logging
 import os
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
-
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING, Any
 
 from arm3dof.outputs import atomic_write_bytes
 
-from .joints import FIGURES, _per_joint_figure
-from .overview import plot_overview
 from .runs import Runs, _as_runs
 from .window import DisturbanceWindows, Zoom
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["DEFAULT_DPI", "save_figure", "write_figure_set"]
 
@@ -54,24 +51,11 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], dpi: int = DEFAULT_DP
     return dest
 
 
-@contextlib.contextmanager
-def _collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector paused: a figure is tens of thousands of small
-    objects, and the collector's passes over them while the set is drawn cost more than
-    the figures left for it to free afterwards (a few MB)."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
 def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = "", *,
                      run_index: int = 0, dpi: int = DEFAULT_DPI, zoom: Zoom = "auto",
                      disturbance_window: DisturbanceWindows = None) -> list[Path]:
-    """Write the figure set as PNGs, each atomically.
+    """Write the figure set as PNGs, each atomically, drawn by arm3dof's own renderer
+    (:mod:`.raster`; the same content as the figures of :func:`plot_positions` & co.).
 
     Files: ``positions.png``, ``torques.png``, ``velocities.png``, ``errors.png``,
     ``sliding.png`` (only when some run has a sliding variable) and ``overview.png``, each
@@ -93,6 +77,9 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
     Returns:
         The written paths, in the order above.
     """
+    from .raster import draw_png
+    from .rasterspec import overview_spec, per_joint_spec
+
     rs = _as_runs(runs)
     out = Path(out_dir)
     names = ["positions", "torques", "velocities", "errors"]
@@ -101,12 +88,12 @@ def write_figure_set(runs: Runs, out_dir: str | os.PathLike[str], prefix: str = 
     marks: dict[str, Any] = {"run_index": run_index, "zoom": zoom,
                              "disturbance_window": disturbance_window}
     paths = []
-    fig: Figure | None = None
-    with _collector_paused():
-        for name in names:  # each drawn on the previous one's figure (.recycle)
-            fig = _per_joint_figure(rs, **FIGURES[name], joint=None, **marks, reuse=fig)
-            paths.append(save_figure(fig, out / f"{prefix}{name}.png", dpi=dpi))
-        paths.append(save_figure(plot_overview(rs, **marks), out / f"{prefix}overview.png",
-                                 dpi=dpi))
+    for name in [*names, "overview"]:
+        spec = (overview_spec(rs, **marks) if name == "overview"
+                else per_joint_spec(rs, name, **marks))
+        dest = out / f"{prefix}{name}.png"
+        atomic_write_bytes(dest, draw_png(spec, dpi=dpi))
+        logger.debug("wrote %s (%d bytes)", dest, dest.stat().st_size)
+        paths.append(dest)
     logger.info("wrote %d figures to %s", len(paths), out)
     return paths

@@ -1,0 +1,380 @@
+"""A supersampled Pillow image to draw figures on: text in DejaVu Sans (the font matplotlib
+draws with, found in its package data without importing it), polylines with matplotlib's
+dash patterns, clipped and thinned to what a pixel shows, filled boxes, markers, and PNG
+bytes of the image reduced to its size (the reduction smooths every edge).
+
+Coordinates are the figure's pixels at its resolution (``dpi``), x to the right, y down;
+sizes (line widths, fonts, dash lengths) are points (1/72 in), as in matplotlib.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+import math
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Canvas", "font_path", "rgba"]
+
+Color = str | tuple[int, int, int] | tuple[int, int, int, int]
+
+#: matplotlib's dash patterns [in line widths] (``lines.*_pattern``, scaled by the width).
+_DASHES: dict[str, tuple[float, ...]] = {
+    "--": (3.7, 1.6), "dashed": (3.7, 1.6), ":": (1.0, 1.65), "dotted": (1.0, 1.65),
+    "-.": (6.4, 1.6, 1.0, 1.6), "dashdot": (6.4, 1.6, 1.0, 1.6),
+}
+
+
+#: Polylines of more points are drawn without rounded joints (dense points need none).
+_ROUND_MAX = 24
+
+
+def font_path(bold: bool = False) -> str | None:
+    """DejaVu Sans, the font matplotlib draws with (from its package data, not imported)."""
+    spec = importlib.util.find_spec("matplotlib")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    name = "DejaVuSans-Bold.ttf" if bold else "DejaVuSans.ttf"
+    path = Path(list(spec.submodule_search_locations)[0]) / "mpl-data/fonts/ttf" / name
+    return str(path) if path.is_file() else None
+
+
+def rgba(color: Color, alpha: float = 1.0) -> tuple[int, int, int, int]:
+    """``color`` (``#rrggbb``, a name Pillow knows, or a tuple) with ``alpha`` in 0..1."""
+    if isinstance(color, tuple):
+        rgb = color[:3]
+        a = color[3] if len(color) == 4 else 255
+    else:
+        from PIL import ImageColor
+
+        c = ImageColor.getrgb(color)
+        rgb, a = c[:3], (c[3] if len(c) == 4 else 255)
+    return (int(rgb[0]), int(rgb[1]), int(rgb[2]), int(round(a * alpha)))
+
+
+def dash_pattern(style: Any, width: float) -> tuple[float, ...] | None:
+    """The on/off lengths [pt] of a matplotlib line style drawn ``width`` [pt] wide (None:
+    solid): ``"-"``, ``"--"``, ``":"``, ``"-."`` (scaled by the width, as matplotlib
+    does) or ``(offset, (on, off, ...))``."""
+    if style in (None, "-", "solid", ""):
+        return None
+    if isinstance(style, str):
+        base = _DASHES[style]
+    else:
+        base = tuple(float(v) for v in style[1])
+    return tuple(v * max(width, 1.0) for v in base) if isinstance(style, str) else tuple(
+        v * width for v in base)
+
+
+class Canvas:
+    """An image ``width`` × ``height`` [in] at ``dpi``, drawn ``scale`` times larger.
+
+    Args:
+        width, height: the figure's size [in].
+        dpi: its resolution [px per inch].
+        scale: the supersampling factor (each output pixel is the mean of scale² drawn).
+    """
+
+    def __init__(self, width: float, height: float, dpi: int = 100, scale: int = 3) -> None:
+        from PIL import Image, ImageDraw
+
+        self.dpi, self.s = dpi, scale
+        self.width, self.height = round(width * dpi), round(height * dpi)
+        self.img = Image.new("RGB", (self.width * scale, self.height * scale), "white")
+        self.draw = ImageDraw.Draw(self.img, "RGBA")
+        self.ox, self.oy = 0.0, 0.0  # where this image's origin is in the figure [px]
+        self._fonts: dict[float, Any] = {}
+        self._path = font_path()
+
+    # ------------------------------------------------------------------ units and fonts
+
+    def pt(self, v: float) -> float:
+        """``v`` points in figure pixels."""
+        return v * self.dpi / 72.0
+
+    def _xy(self, x: float, y: float) -> tuple[float, float]:
+        return (x - self.ox) * self.s, (y - self.oy) * self.s
+
+    def font(self, size: float) -> Any:
+        """DejaVu Sans at ``size`` [pt], drawn at the supersampled size."""
+        f = self._fonts.get(size)
+        if f is None:
+            from PIL import ImageFont
+
+            px = self.pt(size) * self.s
+            f = (ImageFont.truetype(self._path, px) if self._path
+                 else ImageFont.load_default(px))
+            self._fonts[size] = f
+        return f
+
+    def text_width(self, text: str, size: float) -> float:
+        """Width [px] of the widest line of ``text`` at ``size`` [pt]."""
+        f = self.font(size)
+        return max((float(f.getlength(ln)) for ln in text.split("\n")), default=0.0) / self.s
+
+    def line_height(self, size: float) -> float:
+        """Height [px] of a line of text at ``size`` [pt] (ascent to descent, as
+        matplotlib measures a line: the extent of "lp")."""
+        box = self.font(size).getbbox("lp", anchor="ls")
+        return float(box[3] - box[1]) / self.s
+
+    def text_height(self, text: str, size: float) -> float:
+        """Height [px] of ``text`` (its lines 1.2 sizes apart)."""
+        n = text.count("\n")
+        return self.line_height(size) + n * self.pt(1.2 * size) if text else 0.0
+
+    # ------------------------------------------------------------------ text
+
+    def text(self, x: float, y: float, text: str, size: float, color: Color = "black",
+             anchor: str = "la", rotate: bool = False) -> None:
+        """``text`` at ``(x, y)`` [px], Pillow's ``anchor`` (e.g. ``"mm"``, ``"ra"``;
+        lines of several are stacked 1.2 sizes apart, centred as ``anchor`` says);
+        ``rotate``: turned 90° counter-clockwise (anchor then on the turned text)."""
+        if not text:
+            return
+        if rotate:
+            self._rotated(x, y, text, size, color, anchor)
+            return
+        lines = text.split("\n")
+        step = self.pt(1.2 * size)
+        v = anchor[1]
+        y0 = y - (step * (len(lines) - 1) if v in "sdb" else
+                  step * (len(lines) - 1) / 2 if v == "m" else 0.0)
+        f = self.font(size)
+        for i, ln in enumerate(lines):
+            self.draw.text(self._xy(x, y0 + i * step), ln, fill=rgba(color), font=f,
+                           anchor=anchor)
+
+    def _rotated(self, x: float, y: float, text: str, size: float, color: Color,
+                 anchor: str) -> None:
+        from PIL import Image, ImageDraw
+
+        f = self.font(size)
+        w = int(math.ceil(f.getlength(text))) + 2
+        box = f.getbbox("lp", anchor="ls")
+        asc, desc = -box[1], box[3]
+        h = int(math.ceil(asc + desc)) + 2
+        mask = Image.new("L", (w, h), 0)
+        ImageDraw.Draw(mask).text((1, 1 + asc), text, fill=255, font=f, anchor="ls")
+        mask = mask.transpose(Image.Transpose.ROTATE_90)  # now h wide, w high
+        cx, cy = self._xy(x, y)
+        hx = {"l": 0.0, "m": h / 2, "r": float(h)}[anchor[0]]
+        vy = {"a": 0.0, "t": 0.0, "m": w / 2, "s": float(w), "b": float(w), "d": float(w)}
+        left, top = round(cx - hx), round(cy - vy[anchor[1]])
+        self.img.paste(Image.new("RGB", mask.size, rgba(color)[:3]), (left, top), mask)
+
+    # ------------------------------------------------------------------ shapes
+
+    def rect(self, x0: float, y0: float, x1: float, y1: float, fill: Color | None = None,
+             edge: Color | None = None, width: float = 0.8) -> None:
+        """A box [px] filled (``fill``, with its alpha) and/or framed ``width`` [pt]."""
+        a, b = self._xy(min(x0, x1), min(y0, y1))
+        c, d = self._xy(max(x0, x1), max(y0, y1))
+        if fill is not None:
+            self.draw.rectangle([a, b, c, d], fill=rgba(fill))
+        if edge is not None:  # four strips centred on the edges
+            w = max(1, round(self.pt(width) * self.s))
+            lo, hi = w // 2, w - w // 2 - 1
+            ink = rgba(edge)
+            L, T, R, B = round(a), round(b), round(c), round(d)
+            for box in ((L - lo, T - lo, R + hi, T + hi), (L - lo, B - lo, R + hi, B + hi),
+                        (L - lo, T - lo, L + hi, B + hi), (R - lo, T - lo, R + hi, B + hi)):
+                self.draw.rectangle(box, fill=ink)
+
+    def polygon(self, xy: Sequence[tuple[float, float]], fill: Color | None,
+                edge: Color | None = None, width: float = 0.0) -> None:
+        """A filled polygon [px], framed ``width`` [pt] in ``edge`` if given."""
+        pts = [self._xy(x, y) for x, y in xy]
+        w = max(1, round(self.pt(width) * self.s)) if edge is not None and width > 0 else 0
+        self.draw.polygon(pts, fill=None if fill is None else rgba(fill),
+                          outline=None if not w else rgba(edge or "black"), width=w)
+
+    def marker(self, kind: str, x: float, y: float, size: float, face: Color = "black",
+               edge: Color | None = None, width: float = 1.0) -> None:
+        """A marker of matplotlib's ``markersize`` ``size`` [pt] at ``(x, y)`` [px]:
+        ``"v"``/``"^"`` (triangles), ``"x"``, ``"tickdown"`` (a short line down), ``"o"``."""
+        r = self.pt(size) / 2
+        if kind in ("v", "^"):
+            sgn = 1.0 if kind == "v" else -1.0
+            self.polygon([(x, y + sgn * r), (x - r, y - sgn * r), (x + r, y - sgn * r)],
+                         fill=face, edge=edge, width=width)
+        elif kind == "x":
+            for dx in (r, -r):
+                self.segments([np.array([[x - dx, y - r], [x + dx, y + r]])], face, width)
+        elif kind == "tickdown":
+            self.segments([np.array([[x, y], [x, y + 2 * r]])], face, width)
+        elif kind == "o":
+            a, b = self._xy(x - r, y - r)
+            c, d = self._xy(x + r, y + r)
+            w = max(1, round(self.pt(width) * self.s))
+            self.draw.ellipse([a, b, c, d], fill=rgba(face),
+                              outline=None if edge is None else rgba(edge), width=w)
+        else:
+            raise ValueError(f"unknown marker {kind!r}")
+
+    # ------------------------------------------------------------------ lines
+
+    def segments(self, parts: Sequence[np.ndarray], color: Color, width: float,
+                 dashes: tuple[float, ...] | None = None, round_joints: bool = True) -> None:
+        """Polylines [px], each an (N, 2) array, ``width`` [pt] wide, dashed by the on/off
+        lengths ``dashes`` [pt] (the pattern carried on along each polyline)."""
+        w = max(1, round(self.pt(width) * self.s))
+        fill = rgba(color)
+        # Pillow rounds the joints in Python (a pie slice per vertex): only for few points
+        joint = "curve" if round_joints and w > 2 else None
+        pattern = None if dashes is None else np.asarray(dashes) * self.pt(1.0) * self.s
+        for p in parts:
+            if len(p) < 2:
+                continue
+            q = (np.asarray(p, dtype=float) - (self.ox, self.oy)) * self.s
+            if pattern is None:
+                self.draw.line(q.ravel().tolist(), fill=fill, width=w,
+                               joint=joint if len(q) <= _ROUND_MAX else None)
+                continue
+            for dash in _dash(q, pattern):
+                self.draw.line(dash.ravel().tolist(), fill=fill, width=w,
+                               joint=None)
+
+    def polyline(self, x: np.ndarray, y: np.ndarray, color: Color, width: float,
+                 dashes: tuple[float, ...] | None = None,
+                 clip: tuple[float, float, float, float] | None = None) -> None:
+        """The curve through ``(x[i], y[i])`` [px] (NaN breaks it), clipped to ``clip``
+        (x0, y0, x1, y1 [px], widened by the line's width) and thinned to at most four
+        points per drawn pixel column."""
+        pad = self.pt(width) * 2 + 2
+        box = self.clip_box() if clip is None else clip
+        box = (box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad)
+        pts = np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
+        parts = [_thin(c, self.s) for piece in _finite_runs(pts) for c in _clip(piece, box)]
+        self.segments(parts, color, width, dashes)
+
+    def clip_box(self) -> tuple[float, float, float, float]:
+        """This image's extent in the figure [px]."""
+        w, h = self.img.size
+        return self.ox, self.oy, self.ox + w / self.s, self.oy + h / self.s
+
+    @contextlib.contextmanager
+    def clipped(self, x0: float, y0: float, x1: float, y1: float) -> Iterator[Canvas]:
+        """A canvas on the box ``x0, y0 .. x1, y1`` [px] of this one: what is drawn on it
+        is clipped to the box (put back when the block ends)."""
+        from PIL import ImageDraw
+
+        a, b = math.floor((x0 - self.ox) * self.s), math.floor((y0 - self.oy) * self.s)
+        c, d = math.ceil((x1 - self.ox) * self.s), math.ceil((y1 - self.oy) * self.s)
+        sub = Canvas.__new__(Canvas)
+        sub.dpi, sub.s, sub.width, sub.height = self.dpi, self.s, self.width, self.height
+        sub.img = self.img.crop((a, b, c, d))
+        sub.draw = ImageDraw.Draw(sub.img, "RGBA")
+        sub.ox, sub.oy = self.ox + a / self.s, self.oy + b / self.s
+        sub._fonts, sub._path = self._fonts, self._path
+        yield sub
+        self.img.paste(sub.img, (a, b))
+
+    # ------------------------------------------------------------------ output
+
+    def png(self, compress_level: int = 1) -> bytes:
+        """The image reduced to its size, as PNG bytes (zlib ``compress_level``)."""
+        img = self.img.reduce(self.s) if self.s > 1 else self.img
+        buf = io.BytesIO()
+        img.save(buf, format="PNG", compress_level=compress_level)
+        return buf.getvalue()
+
+
+def _finite_runs(pts: np.ndarray) -> list[np.ndarray]:
+    """The runs of consecutive finite points of ``pts`` (N, 2)."""
+    ok = np.isfinite(pts).all(axis=1)
+    if ok.all():
+        return [pts]
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) > 1) + 1
+    return [pts[g[0]:g[-1] + 1] for g in np.split(idx, breaks)]
+
+
+def _clip(p: np.ndarray, box: tuple[float, float, float, float]) -> list[np.ndarray]:
+    """The parts of the polyline ``p`` (N, 2) inside ``box`` (Liang–Barsky per segment:
+    a segment leaving the box ends on its edge)."""
+    x0, y0, x1, y1 = box
+    inside = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+    if inside.all():
+        return [p]
+    if len(p) < 2:
+        return []
+    a, b = p[:-1], p[1:]
+    d = b - a
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    ok = np.ones(len(a), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k, lo, hi in ((0, x0, x1), (1, y0, y1)):
+            dk = d[:, k]
+            flat = dk == 0
+            ok &= ~(flat & ((a[:, k] < lo) | (a[:, k] > hi)))
+            ta, tb = (lo - a[:, k]) / dk, (hi - a[:, k]) / dk
+            tmin, tmax = np.where(flat, -np.inf, np.minimum(ta, tb)), np.where(
+                flat, np.inf, np.maximum(ta, tb))
+            t0, t1 = np.maximum(t0, tmin), np.minimum(t1, tmax)
+    ok &= t0 <= t1
+    # a segment continues the previous one when both ends between them are inside
+    joined = np.r_[False, ok[:-1] & (t1[:-1] == 1.0)] & (t0 == 0.0)
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return []
+    starts = a[idx] + t0[idx, None] * d[idx]
+    ends = a[idx] + t1[idx, None] * d[idx]
+    new = ~joined[idx]
+    # each piece: the start of its first segment, then every segment's end
+    first = np.flatnonzero(new)
+    pts = np.insert(ends, first, starts[first], axis=0)
+    cuts = first[1:] + np.arange(1, first.size)
+    return [q for q in np.split(pts, cuts) if len(q) >= 2]
+
+
+def _thin(p: np.ndarray, scale: int) -> np.ndarray:
+    """At most four points (first, lowest, highest, last) per drawn pixel column of a
+    curve whose x increases (a time series); other curves as they are."""
+    n = len(p)
+    width = (p[-1, 0] - p[0, 0]) * scale if n else 0.0
+    if n < 8 or width <= 0 or n < 4 * width or np.any(np.diff(p[:, 0]) < 0):
+        return p
+    col = np.floor((p[:, 0] - p[0, 0]) * scale).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
+    ends = np.r_[starts[1:], n] - 1
+    y = p[:, 1]
+    lo = np.minimum.reduceat(y, starts)
+    hi = np.maximum.reduceat(y, starts)
+    x = p[starts, 0]
+    out = np.empty((4 * starts.size, 2))
+    out[0::4] = p[starts]
+    out[1::4, 0], out[1::4, 1] = x, lo
+    out[2::4, 0], out[2::4, 1] = x, hi
+    out[3::4] = p[ends]
+    return out
+
+
+def _dash(p: np.ndarray, pattern: np.ndarray) -> list[np.ndarray]:
+    """The dashes of the polyline ``p`` (N, 2) [drawn px] by the on/off lengths
+    ``pattern`` [drawn px], starting with a dash."""
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    cum = np.r_[0.0, np.cumsum(seg)]
+    total = float(cum[-1])
+    period = float(pattern.sum())
+    if total <= 0 or period <= 0:
+        return [p]
+    marks = np.r_[0.0, np.cumsum(pattern)]
+    base = np.arange(int(total // period) + 1)[:, None] * period
+    starts = (base + marks[0:-1:2][None, :]).ravel()
+    stops = np.minimum((base + marks[1::2][None, :]).ravel(), total)
+    keep = starts < total
+    starts, stops = starts[keep], stops[keep]
+    ts = np.concatenate([cum, starts, stops])
+    ts.sort(kind="stable")
+    xy = np.column_stack([np.interp(ts, cum, p[:, 0]), np.interp(ts, cum, p[:, 1])])
+    lo = np.searchsorted(ts, starts, side="left")
+    hi = np.searchsorted(ts, stops, side="right")
+    return [xy[i:j] for i, j in zip(lo.tolist(), hi.tolist(), strict=True) if j - i >= 2]
