@@ -332,6 +332,7 @@ class PanelContent:
     peaks: list[tuple[float, float, str]]  # x [s], y, colour
     xlim: tuple[float, float]
     ylim: tuple[float, float]
+    span: tuple[float, float]  # the whole run [s] (the torque limits' lines span it)
     inset: InsetContent | None = None
     ylim_fitted: tuple[float, float] | None = field(default=None, repr=False)
 
@@ -372,7 +373,7 @@ def panel_content(view: _View, series: _Series, j: int) -> PanelContent:
     fitted = fit_limits(curves, s0, s1, levels)
     ylim = fitted if fitted is not None else (-0.055, 0.055)
     out = PanelContent(refs, runs, [w for w in view.windows if w.applies(j)], band, limits,
-                       off_scale, peaks, xlim, ylim, None, fitted)
+                       off_scale, peaks, xlim, ylim, (view.t0, view.t1), None, fitted)
     if view.zoom is not None:
         corner, wider = place_inset(curves, xlim, ylim)
         if wider is not None:

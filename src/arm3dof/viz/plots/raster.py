@@ -68,10 +68,10 @@ def _time_ticks(spec: PanelSpec, xlim: tuple[float, float]) -> Ticks:
     return linear_ticks(xlim[0], xlim[1], nbins, steps)
 
 
-def layout(spec: FigureSpec, dpi: int = 100, scale: int = 3) -> Layout:
+def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     """Place the axes of ``spec`` (see :func:`.layout.fit_grid`: equal axes, the room
     between them what their texts take, measured)."""
-    c = Canvas(spec.width, spec.height, dpi, scale)
+    c = Canvas(spec.width, spec.height, dpi)
     W, H = float(c.width), float(c.height)
     margin, tick = c.pt(_MARGIN), c.pt(TICK + TICK_PAD)
     labelpad, titlepad = c.pt(_LABEL_PAD), c.pt(_TITLE_PAD)
@@ -177,36 +177,48 @@ def _cross(cv: Curve) -> tuple[float, float] | None:
     return (float(cv.x[ok[-1]]), float(cv.y[ok[-1]])) if ok.size else None
 
 
-def _panel(c: Canvas, pl: Placed) -> None:
+def _span(a: Canvas, f: Frame, x0: float, x1: float, y0: float, y1: float,
+          fill: tuple[int, int, int, int]) -> None:
+    """A box [px] filled inside the frame ``f`` only."""
+    x0, x1 = max(min(x0, x1), f.x0), min(max(x0, x1), f.x1)
+    y0, y1 = max(min(y0, y1), f.y0), min(max(y0, y1), f.y1)
+    if x1 > x0 and y1 > y0:
+        a.rect(x0, y0, x1, y1, fill=fill)
+
+
+def _panel(c: Canvas, pl: Placed, scale: int) -> None:
+    """The axes ``pl``: what it shows on a supersampled layer over its box (and a margin
+    for the peak markers on its edges), then its frame, ticks and labels on ``c``."""
     f, p = pl.frame, pl.spec.content
-    with c.clipped(f.x0, f.y0, f.x1, f.y1) as a:
+    m = c.pt(PEAK_SIZE)
+    with c.layer(f.x0 - m, f.y0 - m, f.x1 + m, f.y1 + m, scale) as a:
         for w in p.windows:
-            a.rect(float(f.tx(w.t0)), f.y0, float(f.tx(w.t1)), f.y1,
-                   fill=_rgba(DISTURBANCE))
+            _span(a, f, float(f.tx(w.t0)), float(f.tx(w.t1)), f.y0, f.y1, _rgba(DISTURBANCE))
         if p.band is not None:
             b = p.band
-            a.rect(float(f.tx(b.t0)), float(f.ty(b.centre + b.half)), float(f.tx(b.t1)),
-                   float(f.ty(b.centre - b.half)), fill=_rgba(BAND_STYLE))
+            _span(a, f, float(f.tx(b.t0)), float(f.tx(b.t1)), float(f.ty(b.centre + b.half)),
+                  float(f.ty(b.centre - b.half)), _rgba(BAND_STYLE))
         draw_grid(a, f, pl.xticks, pl.yticks)
+        box = (f.x0, f.y0, f.x1, f.y1)
         for cv in p.runs:
             _curve(a, f, cv)
             end = _cross(cv)
-            if end is not None:
+            if end is not None and f.x0 <= f.tx(end[0]) <= f.x1 and f.y0 <= f.ty(end[1]) <= f.y1:
                 a.marker("x", float(f.tx(end[0])), float(f.ty(end[1])), CROSS_SIZE,
                          face=cv.color, width=1.0)
         for lim in p.limits:
             for y in (-lim, lim):
                 yy = float(f.ty(y))
-                a.segments([np.array([[float(f.tx(f.xlim[0])), yy], [f.x1, yy]])], LIMIT[0],
-                           LIMIT[2], dash_pattern(LIMIT[1], LIMIT[2]), round_joints=False)
+                a.polyline(np.array([f.tx(p.span[0]), f.tx(p.span[1])]), np.array([yy, yy]),
+                           LIMIT[0], LIMIT[2], dash_pattern(LIMIT[1], LIMIT[2]), clip=box)
         for cv in p.refs:
             _curve(a, f, cv)
+        for x, y, color in p.peaks:
+            a.marker("v" if y >= 0 else "^", float(f.tx(x)), float(f.ty(y)), PEAK_SIZE,
+                     face=color, edge="black", width=0.6)
+        if p.inset is not None:
+            _inset(a, pl)
     draw_frame(c, f, pl.xticks, pl.yticks, xlabels=pl.spec.xlabels)
-    for x, y, color in p.peaks:
-        c.marker("v" if y >= 0 else "^", float(f.tx(x)), float(f.ty(y)), PEAK_SIZE,
-                 face=color, edge="black", width=0.6)
-    if p.inset is not None:
-        _inset(c, pl)
 
 
 def _rgba(style: tuple[str, float]) -> tuple[int, int, int, int]:
@@ -240,12 +252,13 @@ def _inset(c: Canvas, pl: Placed) -> None:
 
 
 def draw_png(spec: FigureSpec, dpi: int = 100, scale: int = 3) -> bytes:
-    """The figure ``spec`` as PNG bytes (``dpi`` [px per inch], drawn ``scale`` times
-    larger and reduced)."""
-    lay = layout(spec, dpi, scale)
+    """The figure ``spec`` as PNG bytes (``dpi`` [px per inch]; what the axes show drawn
+    ``scale`` times larger and reduced, the texts at their size)."""
+    lay = layout(spec, dpi)
     c = lay.canvas
+    for pl in lay.axes:  # the layers first: each covers a margin around its axes
+        _panel(c, pl, scale)
     for pl in lay.axes:
-        _panel(c, pl)
         s = pl.spec
         f = pl.frame
         if s.title:

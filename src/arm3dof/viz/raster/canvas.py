@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
-import io
 import math
+import struct
+import zlib
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -77,10 +78,11 @@ class Canvas:
     Args:
         width, height: the figure's size [in].
         dpi: its resolution [px per inch].
-        scale: the supersampling factor (each output pixel is the mean of scale² drawn).
+        scale: the supersampling factor (each output pixel is the mean of scale² drawn);
+            :meth:`layer` draws parts of the image at a higher one.
     """
 
-    def __init__(self, width: float, height: float, dpi: int = 100, scale: int = 3) -> None:
+    def __init__(self, width: float, height: float, dpi: int = 100, scale: int = 1) -> None:
         from PIL import Image, ImageDraw
 
         self.dpi, self.s = dpi, scale
@@ -88,7 +90,7 @@ class Canvas:
         self.img = Image.new("RGB", (self.width * scale, self.height * scale), "white")
         self.draw = ImageDraw.Draw(self.img, "RGBA")
         self.ox, self.oy = 0.0, 0.0  # where this image's origin is in the figure [px]
-        self._fonts: dict[float, Any] = {}
+        self._fonts: dict[tuple[float, int], Any] = {}
         self._path = font_path()
 
     # ------------------------------------------------------------------ units and fonts
@@ -102,14 +104,14 @@ class Canvas:
 
     def font(self, size: float) -> Any:
         """DejaVu Sans at ``size`` [pt], drawn at the supersampled size."""
-        f = self._fonts.get(size)
+        f = self._fonts.get((size, self.s))
         if f is None:
             from PIL import ImageFont
 
             px = self.pt(size) * self.s
             f = (ImageFont.truetype(self._path, px) if self._path
                  else ImageFont.load_default(px))
-            self._fonts[size] = f
+            self._fonts[size, self.s] = f
         return f
 
     def text_width(self, text: str, size: float) -> float:
@@ -244,11 +246,14 @@ class Canvas:
                  dashes: tuple[float, ...] | None = None,
                  clip: tuple[float, float, float, float] | None = None) -> None:
         """The curve through ``(x[i], y[i])`` [px] (NaN breaks it), clipped to ``clip``
-        (x0, y0, x1, y1 [px], widened by the line's width) and thinned to at most four
+        (x0, y0, x1, y1 [px]; the line ends where it leaves the box) and thinned to at most four
         points per drawn pixel column."""
-        pad = self.pt(width) * 2 + 2
-        box = self.clip_box() if clip is None else clip
-        box = (box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad)
+        if clip is None:  # the image's edges: a line leaving it is cut beyond them
+            pad = self.pt(width) * 2 + 2
+            x0, y0, x1, y1 = self.clip_box()
+            box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+        else:
+            box = clip
         pts = np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
         parts = [_thin(c, self.s) for piece in _finite_runs(pts) for c in _clip(piece, box)]
         self.segments(parts, color, width, dashes)
@@ -258,31 +263,73 @@ class Canvas:
         w, h = self.img.size
         return self.ox, self.oy, self.ox + w / self.s, self.oy + h / self.s
 
+    def _child(self, img: Any, scale: int, ox: float, oy: float) -> Canvas:
+        from PIL import ImageDraw
+
+        sub = Canvas.__new__(Canvas)
+        sub.dpi, sub.s, sub.width, sub.height = self.dpi, scale, self.width, self.height
+        sub.img, sub.draw = img, ImageDraw.Draw(img, "RGBA")
+        sub.ox, sub.oy = ox, oy
+        sub._fonts, sub._path = self._fonts, self._path
+        return sub
+
+    def _box(self, x0: float, y0: float, x1: float, y1: float) -> tuple[int, int, int, int]:
+        return (math.floor((x0 - self.ox) * self.s), math.floor((y0 - self.oy) * self.s),
+                math.ceil((x1 - self.ox) * self.s), math.ceil((y1 - self.oy) * self.s))
+
     @contextlib.contextmanager
     def clipped(self, x0: float, y0: float, x1: float, y1: float) -> Iterator[Canvas]:
         """A canvas on the box ``x0, y0 .. x1, y1`` [px] of this one: what is drawn on it
         is clipped to the box (put back when the block ends)."""
-        from PIL import ImageDraw
-
-        a, b = math.floor((x0 - self.ox) * self.s), math.floor((y0 - self.oy) * self.s)
-        c, d = math.ceil((x1 - self.ox) * self.s), math.ceil((y1 - self.oy) * self.s)
-        sub = Canvas.__new__(Canvas)
-        sub.dpi, sub.s, sub.width, sub.height = self.dpi, self.s, self.width, self.height
-        sub.img = self.img.crop((a, b, c, d))
-        sub.draw = ImageDraw.Draw(sub.img, "RGBA")
-        sub.ox, sub.oy = self.ox + a / self.s, self.oy + b / self.s
-        sub._fonts, sub._path = self._fonts, self._path
+        a, b, c, d = self._box(x0, y0, x1, y1)
+        sub = self._child(self.img.crop((a, b, c, d)), self.s, self.ox + a / self.s,
+                          self.oy + b / self.s)
         yield sub
         self.img.paste(sub.img, (a, b))
+
+    @contextlib.contextmanager
+    def layer(self, x0: float, y0: float, x1: float, y1: float,
+              scale: int) -> Iterator[Canvas]:
+        """A white canvas on the box ``x0, y0 .. x1, y1`` [px] drawn ``scale`` times this
+        one's resolution (a multiple of it), reduced and put over the box when the block
+        ends: lines and shapes drawn on it are smooth; text drawn here directly is sharp
+        (FreeType smooths it at its size, as matplotlib does)."""
+        from PIL import Image
+
+        if scale % self.s:
+            raise ValueError(f"a layer's scale {scale} is not a multiple of {self.s}")
+        k = scale // self.s
+        a, b, c, d = self._box(x0, y0, x1, y1)
+        img = Image.new("RGB", ((c - a) * k, (d - b) * k), "white")
+        sub = self._child(img, scale, self.ox + a / self.s, self.oy + b / self.s)
+        yield sub
+        self.img.paste(img.reduce(k) if k > 1 else img, (a, b))
 
     # ------------------------------------------------------------------ output
 
     def png(self, compress_level: int = 1) -> bytes:
         """The image reduced to its size, as PNG bytes (zlib ``compress_level``)."""
         img = self.img.reduce(self.s) if self.s > 1 else self.img
-        buf = io.BytesIO()
-        img.save(buf, format="PNG", compress_level=compress_level)
-        return buf.getvalue()
+        return encode_png(np.asarray(img), compress_level)
+
+
+def encode_png(rgb: np.ndarray, compress_level: int = 1) -> bytes:
+    """An (H, W, 3) uint8 image as PNG bytes: 8-bit RGB, every row unfiltered, zlib at
+    ``compress_level``. Pillow's encoder tries the five PNG filters on every row, which
+    costs twice the compression for a figure (mostly white: unfiltered rows compress
+    about as well)."""
+    h, w, _ = rgb.shape
+    raw = np.zeros((h, 1 + 3 * w), dtype=np.uint8)  # a 0 byte (no filter) ahead of each row
+    raw[:, 1:] = rgb.reshape(h, 3 * w)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+
+    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(raw.tobytes(), compress_level))
+            + chunk(b"IEND", b""))
 
 
 def _finite_runs(pts: np.ndarray) -> list[np.ndarray]:
