@@ -43,7 +43,6 @@ def one_clear_line(err: str, *words: str) -> None:
 def no_figures(monkeypatch):
     """Skip the PNG set where a test is not about it (it is the slow part of a run)."""
     monkeypatch.setattr("arm3dof.studies.experiment._write_figures", lambda exp, out: [])
-    monkeypatch.setattr("arm3dof.viz.plots.worker.start_worker", lambda: None)
 
 
 @pytest.fixture(scope="module")

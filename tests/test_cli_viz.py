@@ -18,7 +18,6 @@ from arm3dof.viz.scene import scene_metadata
 @pytest.fixture
 def no_figures(monkeypatch):
     monkeypatch.setattr("arm3dof.studies.experiment._write_figures", lambda exp, out: [])
-    monkeypatch.setattr("arm3dof.viz.plots.worker.start_worker", lambda: None)
 
 
 def test_viz_live_serves_the_run_and_stops_the_server(tmp_path, monkeypatch, no_figures):

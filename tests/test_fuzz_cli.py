@@ -60,7 +60,6 @@ def numbers(*cheap: str) -> st.SearchStrategy[str]:
 def fast(tmp_path, monkeypatch):
     """A fresh working directory, and runs without the figure set (the slow part)."""
     monkeypatch.setattr("arm3dof.studies.experiment._write_figures", lambda exp, out: [])
-    monkeypatch.setattr("arm3dof.viz.plots.worker.start_worker", lambda: None)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 

@@ -1,19 +1,16 @@
 """The figures' fixed layout (measured once, no constrained layout): every text inside the
 figure, axis labels clear of their tick labels and of the neighbouring axes, titles clear of
-the axes above; and a figure drawn on a recycled figure has the same pixels as a new one."""
+the axes above."""
 
 from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
 from arm3dof.viz import plots
-from arm3dof.viz.plots.joints import FIGURES, _per_joint_figure
-from arm3dof.viz.plots.marks import inset_of
-from test_plots import make_result, three
+from test_plots import three
 
 
 def _shown(axis):
@@ -88,35 +85,3 @@ def test_fixed_layout_draws_the_axes_where_the_layout_put_them():
     xs = [ax.get_position().x0 for ax in fig.axes]
     widths = {round(ax.get_position().width, 9) for ax in fig.axes}
     assert xs == sorted(xs) and len(widths) == 1  # one row of equal axes
-
-
-def _pixels(fig: Figure) -> np.ndarray:
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba()).copy()
-
-
-@pytest.mark.parametrize("case", ["plain", "disturbance", "seven", "diverged", "zoom_off"])
-def test_a_recycled_figure_draws_the_same_pixels(case: str):
-    runs = three(7) if case == "seven" else three()
-    if case == "diverged":
-        runs["PID"] = make_result("PID", diverge_at=2.5)
-    first = {"disturbance_window": (2.0, 2.5)} if case == "disturbance" else {}
-    prev = None
-    for k, name in enumerate(FIGURES):
-        marks = {"run_index": 0, "zoom": "auto", "disturbance_window": None, **first}
-        if case == "zoom_off" and k % 2:
-            marks["zoom"] = None  # the recycled figure's insets must go
-        fresh = _per_joint_figure(runs, **FIGURES[name], joint=None, **marks)
-        prev = _per_joint_figure(runs, **FIGURES[name], joint=None, **marks, reuse=prev)
-        assert len(prev.axes) == len(fresh.axes)
-        assert [inset_of(ax) is None for ax in prev.axes] == [inset_of(ax) is None
-                                                             for ax in fresh.axes]
-        assert np.array_equal(_pixels(prev), _pixels(fresh)), name
-
-
-def test_a_figure_of_another_size_is_not_recycled():
-    small = _per_joint_figure(three(1), **FIGURES["positions"], joint=None, run_index=0,
-                              zoom="auto", disturbance_window=None)
-    big = _per_joint_figure(three(), **FIGURES["positions"], joint=None, run_index=0,
-                            zoom="auto", disturbance_window=None, reuse=small)
-    assert big is not small and len(big.axes) == 3 and len(small.axes) == 1

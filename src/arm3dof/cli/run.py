@@ -35,7 +35,6 @@ from .common import (
 
 if TYPE_CHECKING:
     from ..studies.experiment import Experiment
-    from ..viz.plots.worker import FigureWorker
 
 __all__ = ["add_parsers"]
 
@@ -55,20 +54,7 @@ def _freeze_at_exit() -> None:
 
 
 def _run(args: argparse.Namespace, compare: bool) -> int:
-    from ..viz.plots.worker import start_worker
-
     _freeze_at_exit()
-    # the figures are drawn by a child process, started first: it imports matplotlib
-    # while this one loads the library and simulates, and draws while it writes the scene
-    figures = start_worker()
-    try:
-        return _run_with(args, compare, figures)
-    finally:
-        if figures is not None:
-            figures.close()
-
-
-def _run_with(args: argparse.Namespace, compare: bool, figures: FigureWorker | None) -> int:
     # the library's heavy parts load when a command runs, not when its parser is built
     from ..controllers.gains import gains_origin
     from ..outputs.rundir import claim_out_dir
@@ -94,8 +80,7 @@ def _run_with(args: argparse.Namespace, compare: bool, figures: FigureWorker | N
         elapsed = time.perf_counter() - t0
         files = experiment.write_run(exp, out, kind="compare" if compare else "run",
                                      scene=args.viz in ("html", "live"), report=args.report,
-                                     command=["arm3dof", *args.argv], speed=args.speed,
-                                     figures=figures)
+                                     command=["arm3dof", *args.argv], speed=args.speed)
     print(f"{sc.name}: {setup.describe()}")
     print(f"robot {robot.name} ({robot.nv} joints) · h = {sc.h:g} s, RK4 × {sc.substeps} · "
           f"simulated in {elapsed:.2f} s")

@@ -17,7 +17,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -41,9 +41,6 @@ from ..simulate.result import SimResult
 from ..theory.describing import LimitCycle, predict
 
 __all__ = ["Experiment", "run_experiment", "scene_title", "scene_tracks", "write_run"]
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..viz.plots.worker import FigureWorker
 
 log = logging.getLogger(__name__)
 
@@ -290,31 +287,20 @@ def _write_scene(exp: Experiment, out: Path, speed: float | None) -> Path:
 
 def write_run(exp: Experiment, out: Path, *, kind: str = "run", scene: bool = False,
               report: bool = False, command: Sequence[str] = (),
-              speed: float | None = None, figures: FigureWorker | None = None) -> list[Path]:
+              speed: float | None = None) -> list[Path]:
     """Write the run directory ``out``: trajectory, metrics, manifest, figures, and the 3-D
     scene and report if asked; staged, so ``out`` appears only when complete. ``speed`` is
     the scene's initial playback speed (1 = real time, in (0, 10]; None: the scene's default,
-    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`). ``figures``: a started worker
-    (:func:`~arm3dof.viz.plots.worker.start_worker`) draws the figures meanwhile (drawn
-    here without one, or when it fails); it is ended if the run fails.
+    :data:`~arm3dof.viz.scene.controls.DEFAULT_SPEED`).
 
     Returns:
         The files written, in ``out``.
     """
     stage = Staging(out)
     with stage:
-        try:
-            names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
-            given = figures is not None and figures.submit(exp.results, stage.dir,
-                                                           **_figure_args(exp))
-            scene_file = _write_scene(exp, stage.dir, speed).name if scene else None
-            drawn = figures.result() if given and figures is not None else None
-            names += [p.name for p in (_write_figures(exp, stage.dir) if drawn is None
-                                       else drawn)]
-        except BaseException:
-            if figures is not None:  # before the staging directory goes
-                figures.close()
-            raise
+        names = [p.name for p in write_outputs(exp, stage.dir, kind, command)]
+        scene_file = _write_scene(exp, stage.dir, speed).name if scene else None
+        names += [p.name for p in _write_figures(exp, stage.dir)]
         if scene_file is not None:
             names.append(scene_file)
         if report:

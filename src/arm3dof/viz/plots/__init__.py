@@ -1,9 +1,12 @@
-"""The thesis's figure set, drawn with matplotlib's Agg backend.
+"""The thesis's figure set: matplotlib figures to work with, PNG files drawn without it.
 
-Every function builds a :class:`matplotlib.figure.Figure` attached to a
+Every ``plot_*`` function builds a :class:`matplotlib.figure.Figure` attached to a
 :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg` directly, without pyplot: no global
 backend switch, nothing registered with pyplot's figure manager, so nothing to close and no
-figure leaks into a user's interactive session.
+figure leaks into a user's interactive session. :func:`write_figure_set` writes the same
+figures as PNG files with arm3dof's own renderer (:mod:`arm3dof.viz.raster`, on Pillow):
+the same content (axes, limits, ticks, marks, insets, legends; the pixels differ), in a
+fraction of the time matplotlib takes to import and draw them.
 
 The plotting functions take ``runs``, a mapping ``label -> SimResult`` (a bare
 :class:`~arm3dof.simulate.SimResult` is accepted too); run ``run_index`` of each batch is
@@ -23,13 +26,15 @@ What the time series show (``zoom``, ``disturbance_window``):
   (``SimResult.torque_limit``; a limit far beyond the torques is named in the axes title
   instead) and mark each run's peak ``|u|``.
 
-The modules: ``style`` (the controllers' colours, the runs' line styles), ``runs`` (the
-``runs`` argument: checked, joints selected, diverged runs cut), ``window`` (the zoom, the
-disturbance windows, the settling band), ``drawing`` (figures, axes, lines, references and
-legends shared by the figures), ``marks`` (the marks, y-limits, the inset), ``panels`` (one
-time-series axes), ``joints`` (the per-joint time series), ``overview`` (the overview and
-PSO convergence figures), ``writing`` (saving a figure, writing the figure set), ``worker``
-(a child process writing the figure set beside a command's other work).
+The modules: ``style`` (the controllers' colours, the runs' line styles, the marks' look),
+``runs`` (the ``runs`` argument: checked, joints selected, diverged runs cut), ``window``
+(the zoom, the disturbance windows, the settling band), ``content`` (what an axes shows:
+curves, marks, limits, the inset's corner; no matplotlib), then matplotlib's side:
+``drawing`` (figures, axes, lines, references and legends), ``marks`` (the marks and the
+inset as artists), ``panels`` (one time-series axes), ``joints`` (the per-joint time
+series), ``overview`` (the overview and PSO convergence figures), ``layout`` (placing the
+axes); and the files' side: ``rasterspec`` (the figures as data), ``raster`` (laid out and
+drawn on :mod:`arm3dof.viz.raster`), ``writing`` (saving a figure, writing the figure set).
 
 Example:
     >>> figs = write_figure_set({"PID": pid, "SMC": smc, "STSMC": stsmc}, "out/",
@@ -45,7 +50,7 @@ if TYPE_CHECKING:
     from .writing import DEFAULT_DPI, save_figure, write_figure_set
 
 #: Where each name is defined: imported on first use, so that importing this package (or
-#: its ``worker``, which a command starts before it needs a figure) imports no matplotlib.
+#: writing the figure set) imports no matplotlib.
 _WHERE = {
     "CONTROLLER_COLORS": "style", "LINE_STYLES": "style", "controller_color": "style",
     "plot_errors": "joints", "plot_positions": "joints", "plot_sliding": "joints",

@@ -5,13 +5,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from matplotlib.figure import Figure
 
 from .drawing import _grid, _joint_axes, _legend, _new_figure, _title
 from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
-from .recycle import empty_figure
 from .runs import (
     JointSelector,
     Runs,
@@ -44,10 +42,8 @@ FIGURES: dict[str, dict[str, Any]] = {
 def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: str,
                       what: str, joint: JointSelector, run_index: int, zoom: Zoom,
                       disturbance_window: DisturbanceWindows,
-                      require_s: bool = False, reuse: Figure | None = None) -> Figure:
-    """The figure of ``attr`` (see :func:`plot_positions`); ``reuse``: a figure of the same
-    set drawn before, drawn over again when it has the size and the axes this one needs
-    (:mod:`.recycle`)."""
+                      require_s: bool = False) -> Figure:
+    """The figure of ``attr`` (see :func:`plot_positions`)."""
     rs = _as_runs(runs)
     _check_index(rs, run_index)
     nj = _n_joints(rs)
@@ -61,12 +57,8 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
 
     nrows, ncols = _grid(len(joints))
     size = (min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9)
-    if (reuse is not None and len(reuse.axes) == len(joints)
-            and np.allclose(reuse.get_size_inches(), size)):
-        fig, axes = reuse, empty_figure(reuse)
-    else:
-        fig = _new_figure(*size, fixed=True)
-        axes = _joint_axes(fig, len(joints))
+    fig = _new_figure(*size, fixed=True)
+    axes = _joint_axes(fig, len(joints))
     for k, (ax, j) in enumerate(zip(axes, joints, strict=True)):
         off_scale = draw_panel(ax, view, series, j)
         ax.set_title(limit_note(names[j], off_scale), y=1.0)

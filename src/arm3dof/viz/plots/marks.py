@@ -211,7 +211,7 @@ def inset_of(ax: Axes) -> Inset | None:
 
 
 def remove_inset(ax: Axes) -> None:
-    """Remove the inset of ``ax`` (a recycled figure's, when the next one is not zoomed)."""
+    """Remove the inset of ``ax`` (when it is drawn again, or no longer zoomed)."""
     ins = _INSETS.pop(ax, None)
     if ins is not None and ins in ax.artists:
         ins.remove()
