@@ -300,12 +300,15 @@ def test_save_figure_overwrites_atomically(tmp_path: Path):
 
 @pytest.mark.parametrize("partial", [False, True])
 def test_interrupted_write_leaves_nothing(tmp_path: Path, monkeypatch, partial: bool):
-    def boom(self, fname, *args, **kwargs):
-        if partial and hasattr(fname, "write"):
-            fname.write(PNG_SIGNATURE + b"half a picture")
+    """Interrupted while the first figure is drawn, or once its bytes are in the
+    temporary file (before the rename): nothing is left."""
+    def boom(*args, **kwargs):
         raise KeyboardInterrupt("interrupted")
 
-    monkeypatch.setattr(Figure, "savefig", boom)
+    if partial:
+        monkeypatch.setattr("arm3dof.outputs.atomic.os.fsync", boom)
+    else:
+        monkeypatch.setattr("arm3dof.viz.plots.raster.draw_png", boom)
     with pytest.raises(KeyboardInterrupt):
         plots.write_figure_set(three(), tmp_path)
     assert list(tmp_path.iterdir()) == []

@@ -125,10 +125,19 @@ class Canvas:
         box = self.font(size).getbbox("lp", anchor="ls")
         return float(box[3] - box[1]) / self.s
 
+    def line_step(self, size: float) -> float:
+        """The distance [px] between the baselines of two lines of text at ``size`` [pt]:
+        1.2 line heights (matplotlib's line spacing)."""
+        return 1.2 * self.line_height(size)
+
     def text_height(self, text: str, size: float) -> float:
-        """Height [px] of ``text`` (its lines 1.2 sizes apart)."""
+        """Height [px] of ``text``, as matplotlib measures it: its lines :meth:`line_step`
+        apart, and a descent more when there are several."""
+        if not text:
+            return 0.0
         n = text.count("\n")
-        return self.line_height(size) + n * self.pt(1.2 * size) if text else 0.0
+        descent = float(self.font(size).getbbox("lp", anchor="ls")[3]) / self.s
+        return self.line_height(size) + n * self.line_step(size) + (descent if n else 0.0)
 
     # ------------------------------------------------------------------ text
 
@@ -143,7 +152,7 @@ class Canvas:
             self._rotated(x, y, text, size, color, anchor)
             return
         lines = text.split("\n")
-        step = self.pt(1.2 * size)
+        step = self.line_step(size)
         v = anchor[1]
         y0 = y - (step * (len(lines) - 1) if v in "sdb" else
                   step * (len(lines) - 1) / 2 if v == "m" else 0.0)
