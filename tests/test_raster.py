@@ -1,0 +1,277 @@
+"""The figure set's files drawn by arm3dof's own renderer (arm3dof.viz.raster and
+arm3dof.viz.plots.raster): the same content as the matplotlib figures (limits, ticks, zoom,
+inset, marks, titles, legend), PNGs that show it, the same bytes for the same inputs, and
+no matplotlib imported on the way."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from arm3dof.model.perturbations import Pulse
+from arm3dof.viz import plots
+from arm3dof.viz.plots.marks import inset_of
+from arm3dof.viz.plots.raster import draw_png, layout
+from arm3dof.viz.plots.rasterspec import overview_spec, per_joint_spec
+from arm3dof.viz.plots.style import BAND, DISTURBANCE, LIMIT
+from arm3dof.viz.raster.canvas import _clip, _dash, _thin, encode_png
+from arm3dof.viz.raster.ticks import linear_ticks
+from test_plots import make_result, three
+
+MPL = {"positions": plots.plot_positions, "torques": plots.plot_torques,
+       "velocities": plots.plot_velocities, "errors": plots.plot_errors,
+       "sliding": plots.plot_sliding}
+
+
+def _runs(case: str) -> tuple[dict, dict]:
+    """Runs and figure arguments: the thesis arm's three laws; seven joints with a
+    diverged run, a torque limit and pulses; one run without zoom."""
+    kw: dict = {"zoom": "auto", "disturbance_window": None}
+    if case == "three":
+        return three(), kw
+    if case == "seven":
+        runs = three(7)
+        runs["PID"] = make_result("PID", 7, diverge_at=2.5)
+        runs["SMC"] = dataclasses.replace(runs["SMC"], torque_limit=np.full(7, 20.0))
+        kw["disturbance_window"] = [Pulse(start=2.0, end=2.5, joints=(1, 4)),
+                                    Pulse(start=0.5, end=0.7)]
+        return runs, kw
+    if case == "six_limits":
+        runs = three(6)
+        runs["STSMC"] = dataclasses.replace(runs["STSMC"],
+                                            torque_limit=np.array([20, 1e4, 8, 20, 20, 20.0]))
+        kw["disturbance_window"] = (2.0, 2.5)
+        return runs, kw
+    assert case == "one_unzoomed"
+    return {"SMC": make_result("SMC")}, {"zoom": None, "disturbance_window": (1.0, 1.5)}
+
+
+def _shown(axis) -> tuple[list[float], list[str]]:
+    lo, hi = sorted(axis.get_view_interval())
+    tol = 1e-9 * max(1.0, hi - lo)
+    ticks = [t for t in axis._update_ticks() if lo - tol <= t.get_loc() <= hi + tol]
+    return [float(t.get_loc()) for t in ticks], [t.label1.get_text() for t in ticks]
+
+
+def _pairs(case: str):
+    runs, kw = _runs(case)
+    for name, fn in MPL.items():
+        if name == "sliding" and all(r.s is None for r in runs.values()):
+            continue
+        yield name, fn(runs, **kw), per_joint_spec(runs, name, run_index=0, **kw)
+    yield "overview", plots.plot_overview(runs, **kw), overview_spec(runs, run_index=0, **kw)
+
+
+# ----------------------------------------------------------------------------- agreement
+
+
+@pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed"])
+def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
+    for name, fig, spec in _pairs(case):
+        fig.canvas.draw()
+        lay = layout(spec)
+        assert (lay.canvas.width, lay.canvas.height) == tuple(
+            round(v) for v in fig.bbox.size), name
+        assert len(fig.axes) == len(lay.axes), name
+        assert fig._suptitle.get_text() == spec.title
+        assert [t.get_text() for t in fig.legends[0].get_texts()] == [
+            e.label for e in spec.legend], name
+        H = fig.bbox.height
+        for ax, pl in zip(fig.axes, lay.axes, strict=True):
+            f, content, what = pl.frame, pl.spec.content, (name, ax.get_title())
+            assert np.allclose(ax.get_xlim(), f.xlim) and np.allclose(ax.get_ylim(), f.ylim)
+            xv, xl = _shown(ax.xaxis)
+            yv, yl = _shown(ax.yaxis)
+            assert np.allclose(xv, pl.xticks.values) and xl == pl.xticks.labels, what
+            assert np.allclose(yv, pl.yticks.values) and yl == pl.yticks.labels, what
+            if not pl.spec.xlabels:
+                assert not ax.xaxis.get_tick_params()["labelbottom"]
+            assert ax.get_title() == pl.spec.title
+            assert ax.get_ylabel() == pl.spec.ylabel and ax.get_xlabel() == pl.spec.xlabel
+            ins = inset_of(ax)
+            assert (ins is None) == (content.inset is None), what
+            if ins is not None:
+                assert np.allclose(ins.bounds, content.inset.bounds), what
+                assert np.allclose(ins.ylim, content.inset.ylim), what
+            # the marks: the same ones on the same axes
+            assert len(ax.patches) == len(content.windows), what
+            assert (len(ax.collections) - len(content.peaks) - bool(content.limits)
+                    == (content.band is not None)), what
+            assert [ln.get_label() for ln in ax.lines] == [c.label for c in content.curves]
+            # the same place, to a few pixels (the fonts are measured by two renderers)
+            b = ax.get_window_extent()
+            assert abs(b.x0 - f.x0) < 3 and abs((H - b.y1) - f.y0) < 3, what
+            assert abs(b.width - f.width) < 3 and abs(b.height - f.height) < 3, what
+
+
+def test_ticks_as_matplotlibs_locator_and_formatter():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    rng = np.random.default_rng(1)
+    for i in range(400):
+        centre = rng.choice([0.0, 1e-6, 1e-3, 1.0, 5.0, 1e3, 1e5, 1e7, 12345.6])
+        span = 10 ** rng.uniform(-7, 7)
+        lo = centre * rng.uniform(-2, 2) + rng.uniform(-1, 1) * span
+        hi = lo + span * rng.uniform(0.01, 10)
+        nbins = int(rng.integers(1, 10))
+        steps = [1, 2, 2.5, 5, 10] if i % 2 else [1, 2, 5, 10]
+        ax.set_ylim(lo, hi)
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        values, labels = _shown(ax.yaxis)
+        ours = linear_ticks(lo, hi, nbins, steps)
+        assert labels == ours.labels, (lo, hi, nbins)
+        assert np.allclose(values, ours.values)
+        assert ax.yaxis.get_major_formatter().get_offset() == ours.offset
+
+
+# ----------------------------------------------------------------------------- the PNGs
+
+
+def _image(spec) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(draw_png(spec))).convert("RGB")).astype(int)
+
+
+def _rgb(color: str, alpha: float = 1.0) -> np.ndarray:
+    c = np.array([int(color[i:i + 2], 16) for i in (1, 3, 5)], dtype=float)
+    return np.round(alpha * c + (1 - alpha) * 255.0)
+
+
+def _has(img: np.ndarray, box, color: np.ndarray, tol: float = 12.0) -> bool:
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    part = img[max(y0, 0):y1, max(x0, 0):x1]
+    return bool((np.abs(part - color).max(axis=-1) <= tol).any())
+
+
+@pytest.mark.parametrize("case", ["three", "seven"])
+def test_each_panel_shows_its_runs_in_their_colours(case: str):
+    runs, kw = _runs(case)
+    for name in ("positions", "torques", "errors"):
+        spec = per_joint_spec(runs, name, run_index=0, **kw)
+        img = _image(spec)
+        for pl in layout(spec).axes:
+            f = pl.frame
+            for curve in pl.spec.content.runs:
+                sel = (curve.x >= f.xlim[0]) & (curve.x <= f.xlim[1]) & np.isfinite(curve.y)
+                if not sel.any():
+                    continue
+                assert _has(img, (f.x0, f.y0, f.x1, f.y1), _rgb(curve.color)), (
+                    name, pl.spec.title, curve.label)
+
+
+def test_marks_are_drawn():
+    runs, kw = _runs("six_limits")
+    spec = per_joint_spec(runs, "positions", run_index=0, **kw)
+    img = _image(spec)
+    for pl in layout(spec).axes:
+        f, band = pl.frame, pl.spec.content.band
+        assert band is not None
+        x = float(f.tx(f.xlim[0] + 0.9 * (f.xlim[1] - f.xlim[0])))
+        y0, y1 = float(f.ty(band.centre + band.half)), float(f.ty(band.centre - band.half))
+        assert _has(img, (x - 3, y0, x + 3, y1 + 1), _rgb(BAND[0], BAND[1]), tol=8)
+        w = pl.spec.content.windows[0]
+        xm = float(f.tx(0.5 * (w.t0 + w.t1)))
+        assert _has(img, (xm - 2, f.y0 + 2, xm + 2, f.y1 - 2),
+                    _rgb(DISTURBANCE[0], DISTURBANCE[1]), tol=8)
+    spec = per_joint_spec(runs, "torques", run_index=0, **kw)
+    img = _image(spec)
+    placed = layout(spec).axes
+    assert placed[1].spec.content.off_scale == [1e4] and "|u| ≤ 10000 N·m" in placed[1].spec.title
+    for pl in placed:
+        f, content = pl.frame, pl.spec.content
+        assert len(content.peaks) == 3
+        for lim in content.limits:
+            y = float(f.ty(lim))
+            assert _has(img, (f.x0, y - 2, f.x1, y + 2), _rgb(LIMIT[0]), tol=30)
+
+
+def test_a_diverged_run_ends_with_a_cross():
+    runs = three()
+    runs["SMC"] = make_result("SMC", diverge_at=1.0)
+    spec = per_joint_spec(runs, "positions", run_index=0, zoom=None, disturbance_window=None)
+    assert "SMC (diverged at 1 s)" in [e.label for e in spec.legend]
+    img = _image(spec)
+    for pl in layout(spec).axes:
+        f = pl.frame
+        smc = next(c for c in pl.spec.content.runs if c.label.startswith("SMC"))
+        assert smc.diverged and np.nanmax(smc.x[np.isfinite(smc.y)]) < 1.0
+        k = np.flatnonzero(np.isfinite(smc.y))[-1]
+        cx, cy = float(f.tx(smc.x[k])), float(f.ty(smc.y[k]))
+        r = 0.45 * 8 * 100 / 72  # the cross's arms reach half its 8 pt size
+        color = _rgb(smc.color)
+        for dx, dy in ((-1, -1), (1, -1), (-1, 1), (1, 1)):  # its four arms
+            x, y = cx + dx * 0.8 * r, cy + dy * 0.8 * r
+            assert _has(img, (x - 2, y - 2, x + 3, y + 3), color, tol=40), (dx, dy)
+        # nothing of the run is drawn after it diverged
+        after = float(f.tx(1.3))
+        assert not _has(img, (after, f.y0, f.x1, f.y1), color, tol=20)
+
+
+def test_seven_joints_in_three_rows():
+    runs, kw = _runs("seven")
+    lay = layout(per_joint_spec(runs, "velocities", run_index=0, **kw))
+    rows = sorted({round(pl.frame.y0) for pl in lay.axes})
+    assert len(lay.axes) == 7 and len(rows) == 3
+    assert lay.canvas.width == 1260 and lay.canvas.height == round(100 * (3 * 2.8 + 0.9))
+    lay = layout(overview_spec(runs, run_index=0, **kw))
+    assert len(lay.axes) == 21 and lay.canvas.width == 1700
+    for pl in lay.axes:  # the narrow overview's time ticks: at most 4 intervals
+        assert len(pl.xticks.values) <= 5 and pl.frame.width > 160
+
+
+# ----------------------------------------------------------------------------- the files
+
+
+def test_same_bytes_for_the_same_inputs(tmp_path: Path):
+    runs, kw = _runs("seven")
+    a = plots.write_figure_set(runs, tmp_path / "a", **kw)
+    plots.write_figure_set(three(), tmp_path / "other")  # no state carried between sets
+    b = plots.write_figure_set(runs, tmp_path / "b", **kw)
+    assert [p.name for p in a] == [p.name for p in b]
+    assert [p.read_bytes() for p in a] == [p.read_bytes() for p in b]
+    for p in a:
+        img = Image.open(p)
+        assert img.format == "PNG" and img.mode == "RGB"
+
+
+def test_a_run_writes_its_figures_without_importing_matplotlib(tmp_path: Path):
+    code = ("import sys; from arm3dof.cli import main; "
+            f"code = main(['run', 'step', '--out', {str(tmp_path / 'run')!r}]); "
+            "assert code == 0; assert 'matplotlib' not in sys.modules, 'matplotlib imported'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert len(list((tmp_path / "run").glob("*.png"))) == 6
+
+
+# ----------------------------------------------------------------------------- canvas
+
+
+def test_png_encoder_round_trips():
+    rgb = np.random.default_rng(0).integers(0, 256, (7, 5, 3), dtype=np.uint8)
+    back = np.asarray(Image.open(io.BytesIO(encode_png(rgb))).convert("RGB"))
+    assert np.array_equal(back, rgb)
+
+
+def test_clip_dash_and_thin():
+    p = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 1e9], [20.0, 0.0], [30.0, 0.0]])
+    parts = _clip(p, (-1.0, -5.0, 31.0, 5.0))
+    assert len(parts) == 2
+    assert np.allclose(parts[0], [[0, 0], [10, 0], [10, 5]])
+    assert np.allclose(parts[1][-2:], [[20, 0], [30, 0]]) and parts[1][0][1] == 5.0
+    dashes = _dash(np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([2.0, 1.0]))
+    assert [(d[0, 0], d[-1, 0]) for d in dashes] == [(0, 2), (3, 5), (6, 8), (9, 10)]
+    x = np.linspace(0, 10, 10001)
+    thin = _thin(np.column_stack([x, np.sin(40 * x)]), 1)
+    assert len(thin) <= 4 * 11 + 4 and thin[:, 1].max() == pytest.approx(1.0, abs=1e-3)
