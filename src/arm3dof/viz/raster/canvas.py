@@ -31,6 +31,21 @@ _DASHES: dict[str, tuple[float, ...]] = {
 }
 
 
+#: Text measured and rendered, by font, size [drawn px], text (and anchor): the same text
+#: gives the same pixels wherever it is drawn (at whole drawn pixels), so once per process.
+_WIDTHS: dict[tuple[Any, ...], float] = {}
+_METRICS: dict[tuple[Any, ...], tuple[float, float]] = {}
+_MASKS: dict[tuple[Any, ...], tuple[Any, int, int]] = {}
+_CACHE_MAX = 4096
+
+
+def _remember(cache: dict[Any, Any], key: Any, value: Any) -> Any:
+    if len(cache) >= _CACHE_MAX:
+        cache.clear()
+    cache[key] = value
+    return value
+
+
 #: Polylines of more points are drawn without rounded joints (dense points need none).
 _ROUND_MAX = 24
 
@@ -114,16 +129,32 @@ class Canvas:
             self._fonts[size, self.s] = f
         return f
 
+    def _key(self, size: float) -> tuple[str | None, float]:
+        return self._path, self.pt(size) * self.s
+
     def text_width(self, text: str, size: float) -> float:
         """Width [px] of the widest line of ``text`` at ``size`` [pt]."""
-        f = self.font(size)
-        return max((float(f.getlength(ln)) for ln in text.split("\n")), default=0.0) / self.s
+        key = (*self._key(size), text)
+        w = _WIDTHS.get(key)
+        if w is None:
+            f = self.font(size)
+            w = _remember(_WIDTHS, key, max(float(f.getlength(ln)) for ln in text.split("\n")))
+        return w / self.s
+
+    def _lp(self, size: float) -> tuple[float, float]:
+        """Ascent and descent [drawn px] of "lp" at ``size`` [pt]."""
+        key = self._key(size)
+        m = _METRICS.get(key)
+        if m is None:
+            box = self.font(size).getbbox("lp", anchor="ls")
+            m = _remember(_METRICS, key, (-float(box[1]), float(box[3])))
+        return m
 
     def line_height(self, size: float) -> float:
         """Height [px] of a line of text at ``size`` [pt] (ascent to descent, as
         matplotlib measures a line: the extent of "lp")."""
-        box = self.font(size).getbbox("lp", anchor="ls")
-        return float(box[3] - box[1]) / self.s
+        asc, desc = self._lp(size)
+        return (asc + desc) / self.s
 
     def line_step(self, size: float) -> float:
         """The distance [px] between the baselines of two lines of text at ``size`` [pt]:
@@ -136,48 +167,71 @@ class Canvas:
         if not text:
             return 0.0
         n = text.count("\n")
-        descent = float(self.font(size).getbbox("lp", anchor="ls")[3]) / self.s
+        descent = self._lp(size)[1] / self.s
         return self.line_height(size) + n * self.line_step(size) + (descent if n else 0.0)
 
     # ------------------------------------------------------------------ text
 
     def text(self, x: float, y: float, text: str, size: float, color: Color = "black",
              anchor: str = "la", rotate: bool = False) -> None:
-        """``text`` at ``(x, y)`` [px], Pillow's ``anchor`` (e.g. ``"mm"``, ``"ra"``;
-        lines of several are stacked 1.2 sizes apart, centred as ``anchor`` says);
-        ``rotate``: turned 90° counter-clockwise (anchor then on the turned text)."""
+        """``text`` at ``(x, y)`` [px] (rounded to the drawn pixel), Pillow's ``anchor``
+        (e.g. ``"mm"``, ``"ra"``; lines of several are stacked :meth:`line_step` apart,
+        placed as ``anchor`` says); ``rotate``: one line turned 90° counter-clockwise
+        (``anchor`` then on the turned text's box: ``"rm"``, its right edge and middle)."""
         if not text:
             return
+        ink = rgba(color)[:3]
         if rotate:
-            self._rotated(x, y, text, size, color, anchor)
+            mask, w, h = self._turned(text, size)
+            cx, cy = self._xy(x, y)
+            hx = {"l": 0.0, "m": w / 2, "r": float(w)}[anchor[0]]
+            vy = {"a": 0.0, "t": 0.0, "m": h / 2, "s": float(h), "b": float(h), "d": float(h)}
+            self.img.paste(ink, (round(cx - hx), round(cy - vy[anchor[1]])), mask)
             return
         lines = text.split("\n")
         step = self.line_step(size)
         v = anchor[1]
         y0 = y - (step * (len(lines) - 1) if v in "sdb" else
                   step * (len(lines) - 1) / 2 if v == "m" else 0.0)
-        f = self.font(size)
         for i, ln in enumerate(lines):
-            self.draw.text(self._xy(x, y0 + i * step), ln, fill=rgba(color), font=f,
-                           anchor=anchor)
+            if not ln:
+                continue
+            mask, left, top = self._mask(ln, size, anchor)
+            cx, cy = self._xy(x, y0 + i * step)
+            self.img.paste(ink, (round(cx) + left, round(cy) + top), mask)
 
-    def _rotated(self, x: float, y: float, text: str, size: float, color: Color,
-                 anchor: str) -> None:
-        from PIL import Image, ImageDraw
+    def _mask(self, line: str, size: float, anchor: str) -> tuple[Any, int, int]:
+        """The coverage of one line of text (an "L" image) and its offset from the anchor
+        point [drawn px], rendered once per process."""
+        key = (*self._key(size), line, anchor)
+        hit = _MASKS.get(key)
+        if hit is None:
+            from PIL import Image, ImageDraw
 
-        f = self.font(size)
-        w = int(math.ceil(f.getlength(text))) + 2
-        box = f.getbbox("lp", anchor="ls")
-        asc, desc = -box[1], box[3]
-        h = int(math.ceil(asc + desc)) + 2
-        mask = Image.new("L", (w, h), 0)
-        ImageDraw.Draw(mask).text((1, 1 + asc), text, fill=255, font=f, anchor="ls")
-        mask = mask.transpose(Image.Transpose.ROTATE_90)  # now h wide, w high
-        cx, cy = self._xy(x, y)
-        hx = {"l": 0.0, "m": h / 2, "r": float(h)}[anchor[0]]
-        vy = {"a": 0.0, "t": 0.0, "m": w / 2, "s": float(w), "b": float(w), "d": float(w)}
-        left, top = round(cx - hx), round(cy - vy[anchor[1]])
-        self.img.paste(Image.new("RGB", mask.size, rgba(color)[:3]), (left, top), mask)
+            f = self.font(size)
+            left, top, right, bottom = f.getbbox(line, anchor=anchor)
+            mask = Image.new("L", (max(1, right - left), max(1, bottom - top)), 0)
+            ImageDraw.Draw(mask).text((-left, -top), line, fill=255, font=f, anchor=anchor)
+            hit = _remember(_MASKS, key, (mask, int(left), int(top)))
+        return hit
+
+    def _turned(self, line: str, size: float) -> tuple[Any, int, int]:
+        """The coverage of one line of text turned 90° counter-clockwise, its box the
+        line's advance × the "lp" height, and that box's width and height [drawn px]."""
+        key = (*self._key(size), line, "turned")
+        hit = _MASKS.get(key)
+        if hit is None:
+            from PIL import Image, ImageDraw
+
+            f = self.font(size)
+            asc, desc = self._lp(size)
+            w = int(math.ceil(f.getlength(line))) + 2
+            h = int(math.ceil(asc + desc)) + 2
+            mask = Image.new("L", (w, h), 0)
+            ImageDraw.Draw(mask).text((1, 1 + asc), line, fill=255, font=f, anchor="ls")
+            mask = mask.transpose(Image.Transpose.ROTATE_90)  # now h wide, w high
+            hit = _remember(_MASKS, key, (mask, h, w))
+        return hit
 
     # ------------------------------------------------------------------ shapes
 
