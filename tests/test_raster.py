@@ -21,7 +21,8 @@ from arm3dof.viz.plots.marks import inset_of
 from arm3dof.viz.plots.raster import draw_png, layout
 from arm3dof.viz.plots.rasterspec import overview_spec, per_joint_spec
 from arm3dof.viz.plots.style import BAND, DISTURBANCE, LIMIT
-from arm3dof.viz.raster.canvas import _clip, _dash, _thin, encode_png
+from arm3dof.viz.raster.canvas import encode_png
+from arm3dof.viz.raster.paths import clip, dash, thin
 from arm3dof.viz.raster.ticks import linear_ticks
 from test_plots import make_result, three
 
@@ -266,12 +267,12 @@ def test_png_encoder_round_trips():
 
 def test_clip_dash_and_thin():
     p = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 1e9], [20.0, 0.0], [30.0, 0.0]])
-    parts = _clip(p, (-1.0, -5.0, 31.0, 5.0))
+    parts = clip(p, (-1.0, -5.0, 31.0, 5.0))
     assert len(parts) == 2
     assert np.allclose(parts[0], [[0, 0], [10, 0], [10, 5]])
     assert np.allclose(parts[1][-2:], [[20, 0], [30, 0]]) and parts[1][0][1] == 5.0
-    dashes = _dash(np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([2.0, 1.0]))
+    dashes = dash(np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([2.0, 1.0]))
     assert [(d[0, 0], d[-1, 0]) for d in dashes] == [(0, 2), (3, 5), (6, 8), (9, 10)]
     x = np.linspace(0, 10, 10001)
-    thin = _thin(np.column_stack([x, np.sin(40 * x)]), 1)
-    assert len(thin) <= 4 * 11 + 4 and thin[:, 1].max() == pytest.approx(1.0, abs=1e-3)
+    thinned = thin(np.column_stack([x, np.sin(40 * x)]), 1)
+    assert len(thinned) <= 4 * 11 + 4 and thinned[:, 1].max() == pytest.approx(1.0, abs=1e-3)

@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Canvas", "font_path", "rgba"]
+from . import paths
+
+__all__ = ["Canvas", "encode_png", "font_path", "rgba"]
 
 Color = str | tuple[int, int, int] | tuple[int, int, int, int]
 
@@ -301,16 +303,16 @@ class Canvas:
                 self.draw.line(q.ravel().tolist(), fill=fill, width=w,
                                joint=joint if len(q) <= _ROUND_MAX else None)
                 continue
-            for dash in _dash(q, pattern):
-                self.draw.line(dash.ravel().tolist(), fill=fill, width=w,
+            for piece in paths.dash(q, pattern):
+                self.draw.line(piece.ravel().tolist(), fill=fill, width=w,
                                joint=None)
 
     def polyline(self, x: np.ndarray, y: np.ndarray, color: Color, width: float,
                  dashes: tuple[float, ...] | None = None,
                  clip: tuple[float, float, float, float] | None = None) -> None:
         """The curve through ``(x[i], y[i])`` [px] (NaN breaks it), clipped to ``clip``
-        (x0, y0, x1, y1 [px]; the line ends where it leaves the box) and thinned to at most four
-        points per drawn pixel column."""
+        (x0, y0, x1, y1 [px]; the line ends where it leaves the box) and thinned to at most
+        four points per drawn pixel column."""
         if clip is None:  # the image's edges: a line leaving it is cut beyond them
             pad = self.pt(width) * 2 + 2
             x0, y0, x1, y1 = self.clip_box()
@@ -318,7 +320,8 @@ class Canvas:
         else:
             box = clip
         pts = np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
-        parts = [_thin(c, self.s) for piece in _finite_runs(pts) for c in _clip(piece, box)]
+        parts = [paths.thin(c, self.s) for piece in paths.finite_runs(pts)
+                 for c in paths.clip(piece, box)]
         self.segments(parts, color, width, dashes)
 
     def clip_box(self) -> tuple[float, float, float, float]:
@@ -393,98 +396,3 @@ def encode_png(rgb: np.ndarray, compress_level: int = 1) -> bytes:
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
             + chunk(b"IDAT", zlib.compress(raw.tobytes(), compress_level))
             + chunk(b"IEND", b""))
-
-
-def _finite_runs(pts: np.ndarray) -> list[np.ndarray]:
-    """The runs of consecutive finite points of ``pts`` (N, 2)."""
-    ok = np.isfinite(pts).all(axis=1)
-    if ok.all():
-        return [pts]
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return []
-    breaks = np.flatnonzero(np.diff(idx) > 1) + 1
-    return [pts[g[0]:g[-1] + 1] for g in np.split(idx, breaks)]
-
-
-def _clip(p: np.ndarray, box: tuple[float, float, float, float]) -> list[np.ndarray]:
-    """The parts of the polyline ``p`` (N, 2) inside ``box`` (Liang–Barsky per segment:
-    a segment leaving the box ends on its edge)."""
-    x0, y0, x1, y1 = box
-    inside = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
-    if inside.all():
-        return [p]
-    if len(p) < 2:
-        return []
-    a, b = p[:-1], p[1:]
-    d = b - a
-    t0, t1 = np.zeros(len(a)), np.ones(len(a))
-    ok = np.ones(len(a), dtype=bool)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for k, lo, hi in ((0, x0, x1), (1, y0, y1)):
-            dk = d[:, k]
-            flat = dk == 0
-            ok &= ~(flat & ((a[:, k] < lo) | (a[:, k] > hi)))
-            ta, tb = (lo - a[:, k]) / dk, (hi - a[:, k]) / dk
-            tmin, tmax = np.where(flat, -np.inf, np.minimum(ta, tb)), np.where(
-                flat, np.inf, np.maximum(ta, tb))
-            t0, t1 = np.maximum(t0, tmin), np.minimum(t1, tmax)
-    ok &= t0 <= t1
-    # a segment continues the previous one when both ends between them are inside
-    joined = np.r_[False, ok[:-1] & (t1[:-1] == 1.0)] & (t0 == 0.0)
-    idx = np.flatnonzero(ok)
-    if idx.size == 0:
-        return []
-    starts = a[idx] + t0[idx, None] * d[idx]
-    ends = a[idx] + t1[idx, None] * d[idx]
-    new = ~joined[idx]
-    # each piece: the start of its first segment, then every segment's end
-    first = np.flatnonzero(new)
-    pts = np.insert(ends, first, starts[first], axis=0)
-    cuts = first[1:] + np.arange(1, first.size)
-    return [q for q in np.split(pts, cuts) if len(q) >= 2]
-
-
-def _thin(p: np.ndarray, scale: int) -> np.ndarray:
-    """At most four points (first, lowest, highest, last) per drawn pixel column of a
-    curve whose x increases (a time series); other curves as they are."""
-    n = len(p)
-    width = (p[-1, 0] - p[0, 0]) * scale if n else 0.0
-    if n < 8 or width <= 0 or n < 4 * width or np.any(np.diff(p[:, 0]) < 0):
-        return p
-    col = np.floor((p[:, 0] - p[0, 0]) * scale).astype(np.int64)
-    starts = np.flatnonzero(np.r_[True, col[1:] != col[:-1]])
-    ends = np.r_[starts[1:], n] - 1
-    y = p[:, 1]
-    lo = np.minimum.reduceat(y, starts)
-    hi = np.maximum.reduceat(y, starts)
-    x = p[starts, 0]
-    out = np.empty((4 * starts.size, 2))
-    out[0::4] = p[starts]
-    out[1::4, 0], out[1::4, 1] = x, lo
-    out[2::4, 0], out[2::4, 1] = x, hi
-    out[3::4] = p[ends]
-    return out
-
-
-def _dash(p: np.ndarray, pattern: np.ndarray) -> list[np.ndarray]:
-    """The dashes of the polyline ``p`` (N, 2) [drawn px] by the on/off lengths
-    ``pattern`` [drawn px], starting with a dash."""
-    seg = np.hypot(*np.diff(p, axis=0).T)
-    cum = np.r_[0.0, np.cumsum(seg)]
-    total = float(cum[-1])
-    period = float(pattern.sum())
-    if total <= 0 or period <= 0:
-        return [p]
-    marks = np.r_[0.0, np.cumsum(pattern)]
-    base = np.arange(int(total // period) + 1)[:, None] * period
-    starts = (base + marks[0:-1:2][None, :]).ravel()
-    stops = np.minimum((base + marks[1::2][None, :]).ravel(), total)
-    keep = starts < total
-    starts, stops = starts[keep], stops[keep]
-    ts = np.concatenate([cum, starts, stops])
-    ts.sort(kind="stable")
-    xy = np.column_stack([np.interp(ts, cum, p[:, 0]), np.interp(ts, cum, p[:, 1])])
-    lo = np.searchsorted(ts, starts, side="left")
-    hi = np.searchsorted(ts, stops, side="right")
-    return [xy[i:j] for i, j in zip(lo.tolist(), hi.tolist(), strict=True) if j - i >= 2]
