@@ -32,6 +32,38 @@ LIMIT_REACH = 1.5
 MAX_COLS = 3
 
 
+#: The per-joint figures of a set, by file name: the quantity, its reference (or None), the
+#: y label and the title.
+PER_JOINT: dict[str, tuple[str, str | None, str, str]] = {
+    "positions": ("q", "q_ref", "position [rad]", "Joint positions"),
+    "torques": ("u", None, "torque [N·m]", "Control torques"),
+    "velocities": ("v", "v_ref", "velocity [rad/s]", "Joint velocities"),
+    "errors": ("e", None, "error [rad]", "Tracking errors"),
+    "sliding": ("s", None, "sliding variable [rad/s]", "Sliding variables"),
+}
+#: The overview's rows: the quantity, its reference (or None), the y label.
+OVERVIEW_ROWS: tuple[tuple[str, str | None, str], ...] = (
+    ("q", "q_ref", "position [rad]"), ("u", None, "torque [N·m]"), ("e", None, "error [rad]"))
+
+
+def per_joint_size(n: int) -> tuple[float, float]:
+    """Width and height [in] of a per-joint figure of ``n`` axes."""
+    nrows, ncols = grid_shape(n)
+    return min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9
+
+
+def overview_size(n: int) -> tuple[float, float, bool]:
+    """Width and height [in] of the overview of ``n`` joints, and whether its columns are
+    narrow (under 3 in: fewer time ticks, no span in the insets)."""
+    width = min(3.6 * n, 17.0)
+    return width, 7.6, width / n < 3.0
+
+
+def legend_columns(width: float) -> int:
+    """The most legend entries in a row of a figure ``width`` [in] wide."""
+    return max(2, int(width / 1.7))
+
+
 def grid_shape(n: int) -> tuple[int, int]:
     """Rows and columns of a per-joint grid of ``n`` axes (at most :data:`MAX_COLS` wide)."""
     ncols = min(n, MAX_COLS)

@@ -18,6 +18,7 @@ from arm3dof.simulate import SimResult
 
 from .content import figure_title as _title
 from .content import grid_shape as _grid
+from .content import legend_columns
 from .content import unique_refs as _unique_refs
 from .style import _REF_STYLE
 
@@ -85,7 +86,7 @@ def _legend(fig: Figure, axes: Sequence[Axes]) -> None:
         return 1 if label.startswith("reference") else 0
 
     ordered = sorted(handles.items(), key=group)
-    per_row = max(2, int(fig.get_figwidth() / 1.7))
+    per_row = legend_columns(fig.get_figwidth())
     fig.legend([h for _, h in ordered], [lab for lab, _ in ordered],
                loc="outside lower center" if fig.get_layout_engine() else "lower center",
                borderaxespad=0.0, ncols=min(len(ordered), per_row), frameon=False)

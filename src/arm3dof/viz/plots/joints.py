@@ -7,6 +7,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
+from .content import PER_JOINT, per_joint_size
 from .drawing import _grid, _joint_axes, _legend, _new_figure, _title
 from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
@@ -26,16 +27,9 @@ __all__ = ["plot_errors", "plot_positions", "plot_sliding", "plot_torques", "plo
 #: The per-joint figures of a set, by file name: what each draws (the arguments of
 #: :func:`_per_joint_figure` besides the runs and the marks).
 FIGURES: dict[str, dict[str, Any]] = {
-    "positions": {"attr": "q", "ref_attr": "q_ref", "ylabel": "position [rad]",
-                  "what": "Joint positions"},
-    "torques": {"attr": "u", "ref_attr": None, "ylabel": "torque [N·m]",
-                "what": "Control torques"},
-    "velocities": {"attr": "v", "ref_attr": "v_ref", "ylabel": "velocity [rad/s]",
-                   "what": "Joint velocities"},
-    "errors": {"attr": "e", "ref_attr": None, "ylabel": "error [rad]",
-               "what": "Tracking errors"},
-    "sliding": {"attr": "s", "ref_attr": None, "ylabel": "sliding variable [rad/s]",
-                "what": "Sliding variables", "require_s": True},
+    name: {"attr": attr, "ref_attr": ref, "ylabel": ylabel, "what": what,
+           **({"require_s": True} if attr == "s" else {})}
+    for name, (attr, ref, ylabel, what) in PER_JOINT.items()
 }
 
 
@@ -56,7 +50,7 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
     view = _View.of(rs, run_index, zoom, disturbance_window)
 
     nrows, ncols = _grid(len(joints))
-    size = (min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9)
+    size = per_joint_size(len(joints))
     fig = _new_figure(*size, fixed=True)
     axes = _joint_axes(fig, len(joints))
     for k, (ax, j) in enumerate(zip(axes, joints, strict=True)):

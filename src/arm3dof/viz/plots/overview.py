@@ -12,6 +12,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ..colors import FALLBACK_COLORS as _FALLBACK_COLORS
 from ..colors import SINGLE_COLOR, controller_color
+from .content import OVERVIEW_ROWS, overview_size
 from .drawing import _legend, _new_figure, _title
 from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
@@ -88,11 +89,9 @@ def plot_overview(runs: Runs, *, run_index: int = 0, zoom: Zoom = "auto",
     nj = _n_joints(rs)
     names = _joint_names(next(iter(rs.values())), nj)
     view = _View.of(rs, run_index, zoom, disturbance_window)
-    rows = (("q", "q_ref", "position [rad]"), ("u", None, "torque [N·m]"),
-            ("e", None, "error [rad]"))
-    width = min(3.6 * nj, 17.0)
-    narrow = width / nj < 3.0  # inches per column: thin out the time ticks
-    fig = _new_figure(width, 7.6, fixed=True)
+    rows = OVERVIEW_ROWS
+    width, height, narrow = overview_size(nj)  # narrow: thin out the time ticks
+    fig = _new_figure(width, height, fixed=True)
     gs = fig.add_gridspec(len(rows), nj)
     axes: list[Axes] = []
     for r, (attr, ref_attr, ylabel) in enumerate(rows):

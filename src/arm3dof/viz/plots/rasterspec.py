@@ -15,14 +15,19 @@ from arm3dof.simulate import SimResult
 
 from ..raster.axes import Entry
 from .content import (
+    OVERVIEW_ROWS,
+    PER_JOINT,
     Curve,
     PanelContent,
     _Series,
     _View,
     figure_title,
     grid_shape,
+    legend_columns,
     limit_note,
+    overview_size,
     panel_content,
+    per_joint_size,
 )
 from .runs import _check_index, _joint_names, _n_joints
 from .style import (
@@ -38,15 +43,6 @@ from .window import DisturbanceWindows, Zoom
 
 __all__ = ["FigureSpec", "PanelSpec", "overview_spec", "per_joint_spec"]
 
-#: The per-joint figures of a set, by file name: the quantity, its reference, the y label
-#: and the title (as :data:`.joints.FIGURES`, without importing matplotlib).
-PER_JOINT: dict[str, tuple[str, str | None, str, str]] = {
-    "positions": ("q", "q_ref", "position [rad]", "Joint positions"),
-    "torques": ("u", None, "torque [N·m]", "Control torques"),
-    "velocities": ("v", "v_ref", "velocity [rad/s]", "Joint velocities"),
-    "errors": ("e", None, "error [rad]", "Tracking errors"),
-    "sliding": ("s", None, "sliding variable [rad/s]", "Sliding variables"),
-}
 #: The time axes' ticks: at most this many intervals, on these steps (:mod:`.panels`).
 TIME_TICKS = (5, (1.0, 2.0, 2.5, 5.0, 10.0))
 NARROW_TIME_TICKS = (4, (1.0, 2.0, 5.0, 10.0))
@@ -134,7 +130,7 @@ def per_joint_spec(runs: Mapping[str, SimResult], name: str, *, run_index: int,
         raise ValueError("no run has a sliding variable s (PID has none)")
     view = _View.of(runs, run_index, zoom, disturbance_window)
     nrows, ncols = grid_shape(nj)
-    width, height = min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9
+    width, height = per_joint_size(nj)
     panels = []
     for k in range(nj):
         content = panel_content(view, series, k)
@@ -142,7 +138,7 @@ def per_joint_spec(runs: Mapping[str, SimResult], name: str, *, run_index: int,
                                 ylabel, "time [s]" if k + ncols >= nj else ""))
     rows = [panels[r * ncols:(r + 1) * ncols] for r in range(nrows)]
     return FigureSpec(width, height, view.title_text(figure_title(runs, what), width), rows,
-                      legend_entries([p.content for p in panels]), max(2, int(width / 1.7)))
+                      legend_entries([p.content for p in panels]), legend_columns(width))
 
 
 def overview_spec(runs: Mapping[str, SimResult], *, run_index: int, zoom: Zoom,
@@ -151,10 +147,8 @@ def overview_spec(runs: Mapping[str, SimResult], *, run_index: int, zoom: Zoom,
     torques, errors; a column per joint."""
     nj, names = _check(runs, run_index)
     view = _View.of(runs, run_index, zoom, disturbance_window)
-    quantities = (("q", "q_ref", "position [rad]"), ("u", None, "torque [N·m]"),
-                  ("e", None, "error [rad]"))
-    width = min(3.6 * nj, 17.0)
-    narrow = width / nj < 3.0
+    quantities = OVERVIEW_ROWS
+    width, height, narrow = overview_size(nj)
     rows = []
     for r, (attr, ref_attr, ylabel) in enumerate(quantities):
         series = _Series.of(runs, attr, ref_attr, run_index)
@@ -171,6 +165,6 @@ def overview_spec(runs: Mapping[str, SimResult], *, run_index: int, zoom: Zoom,
                                  inset_label=not narrow,
                                  time_ticks=NARROW_TIME_TICKS if narrow else TIME_TICKS))
         rows.append(row)
-    return FigureSpec(width, 7.6, view.title_text(figure_title(runs, "Overview"), width),
+    return FigureSpec(width, height, view.title_text(figure_title(runs, "Overview"), width),
                       rows, legend_entries([p.content for row in rows for p in row]),
-                      max(2, int(width / 1.7)))
+                      legend_columns(width))
