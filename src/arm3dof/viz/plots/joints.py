@@ -5,13 +5,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from matplotlib.figure import Figure
 
+from .content import PER_JOINT, per_joint_size
 from .drawing import _grid, _joint_axes, _legend, _new_figure, _title
 from .layout import fit_grid
 from .panels import _Series, _View, draw_panel, finish_panel, limit_note
-from .recycle import empty_figure
 from .runs import (
     JointSelector,
     Runs,
@@ -28,26 +27,17 @@ __all__ = ["plot_errors", "plot_positions", "plot_sliding", "plot_torques", "plo
 #: The per-joint figures of a set, by file name: what each draws (the arguments of
 #: :func:`_per_joint_figure` besides the runs and the marks).
 FIGURES: dict[str, dict[str, Any]] = {
-    "positions": {"attr": "q", "ref_attr": "q_ref", "ylabel": "position [rad]",
-                  "what": "Joint positions"},
-    "torques": {"attr": "u", "ref_attr": None, "ylabel": "torque [N·m]",
-                "what": "Control torques"},
-    "velocities": {"attr": "v", "ref_attr": "v_ref", "ylabel": "velocity [rad/s]",
-                   "what": "Joint velocities"},
-    "errors": {"attr": "e", "ref_attr": None, "ylabel": "error [rad]",
-               "what": "Tracking errors"},
-    "sliding": {"attr": "s", "ref_attr": None, "ylabel": "sliding variable [rad/s]",
-                "what": "Sliding variables", "require_s": True},
+    name: {"attr": attr, "ref_attr": ref, "ylabel": ylabel, "what": what,
+           **({"require_s": True} if attr == "s" else {})}
+    for name, (attr, ref, ylabel, what) in PER_JOINT.items()
 }
 
 
 def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: str,
                       what: str, joint: JointSelector, run_index: int, zoom: Zoom,
                       disturbance_window: DisturbanceWindows,
-                      require_s: bool = False, reuse: Figure | None = None) -> Figure:
-    """The figure of ``attr`` (see :func:`plot_positions`); ``reuse``: a figure of the same
-    set drawn before, drawn over again when it has the size and the axes this one needs
-    (:mod:`.recycle`)."""
+                      require_s: bool = False) -> Figure:
+    """The figure of ``attr`` (see :func:`plot_positions`)."""
     rs = _as_runs(runs)
     _check_index(rs, run_index)
     nj = _n_joints(rs)
@@ -60,13 +50,9 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
     view = _View.of(rs, run_index, zoom, disturbance_window)
 
     nrows, ncols = _grid(len(joints))
-    size = (min(4.2 * ncols, 14.0), 2.8 * nrows + 0.9)
-    if (reuse is not None and len(reuse.axes) == len(joints)
-            and np.allclose(reuse.get_size_inches(), size)):
-        fig, axes = reuse, empty_figure(reuse)
-    else:
-        fig = _new_figure(*size, fixed=True)
-        axes = _joint_axes(fig, len(joints))
+    size = per_joint_size(len(joints))
+    fig = _new_figure(*size, fixed=True)
+    axes = _joint_axes(fig, len(joints))
     for k, (ax, j) in enumerate(zip(axes, joints, strict=True)):
         off_scale = draw_panel(ax, view, series, j)
         ax.set_title(limit_note(names[j], off_scale), y=1.0)
@@ -75,7 +61,7 @@ def _per_joint_figure(runs: Runs, *, attr: str, ref_attr: str | None, ylabel: st
             ax.set_xlabel("time [s]")
     for ax, j in zip(axes, joints, strict=True):
         finish_panel(ax, view, j, label=True)
-    view.title(fig, _title(rs, what))
+    fig.suptitle(view.title_text(_title(rs, what), fig.get_figwidth()))
     _legend(fig, axes)
     fit_grid(fig, [axes[r * ncols:(r + 1) * ncols] for r in range(nrows)])
     return fig
