@@ -36,6 +36,8 @@ SWARM, ITERS, SEED = 30, 25, 0
 ROBOT = "arm3dof"
 #: the control period the any-arm misses are run again at [s]
 FINE_H = 0.002
+#: the settling time [s] every law's defaults are asked for on every listed arm
+TARGET = 5.0
 
 
 def label(name: str) -> str:
@@ -185,7 +187,7 @@ class Study:
     runs: dict[tuple[str, float, str, str, float], Row]  # (law, h, gainset, scenario, kg)
     h_scan: dict[tuple[str, float], Row]  # thesis's STSMC gains, explicit and implicit
     any_arm: dict[tuple[str, str], tuple[bool, float, bool]]  # (arm, law), h = 0.01 s
-    any_arm_fine: dict[tuple[str, str], tuple[bool, float, bool]]  # the misses at FINE_H
+    any_arm_fine: dict[tuple[str, str], tuple[bool, float, bool]]  # the slow ones at FINE_H
     swarm: int
     iters: int
     seed: int
@@ -224,7 +226,7 @@ def run_study(workers: int = 2, swarm: int = SWARM, iters: int = ITERS,
     log(f"defaults on {len(arms())} arms ...")
     any_arm = dict(zip(pairs, run_jobs(any_arm_job, [(a, n, 0.01) for a, n in pairs],
                                        workers), strict=True))
-    misses = [k for k, v in any_arm.items() if not v[0]]
+    misses = [k for k, v in any_arm.items() if not v[0] or v[1] > TARGET]
     fine = dict(zip(misses, run_jobs(any_arm_job, [(a, n, FINE_H) for a, n in misses],
                                      workers), strict=True))
     return Study(tuned, runs, dict(zip(scan_keys, scan, strict=True)), any_arm, fine, swarm,

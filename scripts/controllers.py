@@ -41,6 +41,7 @@ from _controllers_study import (
     H_SCAN,
     HS,
     PAYLOADS,
+    TARGET,
     THESIS_LAWS,
     Row,
     Study,
@@ -54,6 +55,7 @@ from _controllers_study import (
 import arm3dof
 from arm3dof import load_scenario
 from arm3dof.controllers import ASTA, get_controller
+from arm3dof.controllers.design import Design
 from arm3dof.controllers.gains import design_for, design_path
 from arm3dof.model.dynamics import Dynamics
 from arm3dof.outputs import atomic_write_text
@@ -411,17 +413,24 @@ def section_any_arm(study: Study) -> list[str]:
         "(the eigenvalues of diag(d)^½ M⁻¹ diag(d)^½ along the path); the fastest must stay "
         "stable at h (λ_max b h ≤ 1.5) and the slowest must be fast enough, so the slowest "
         "mode decays at most at about 1.5 / (2 h κ), κ = λ_max/λ_min.\n")
-    rows = []
+    rows, kappa = [], {}
     for arm in arms():
         robot = load_arm(arm)
         setup = resolve_scenario(robot, load_scenario("step"))
         d = design_for(robot, setup.q0, passes=setup.passes)
-        rows.append([arm, f(d.lam_min, 3), f(d.lam_max, 2), f(d.lam_max / d.lam_min, 0),
+        kappa[arm] = d.lam_max / d.lam_min
+        rows.append([arm, f(d.lam_min, 3), f(d.lam_max, 2), f(kappa[arm], 0),
                      f(d.slowest_rate(), 2)])
     md.append(table(["arm", "λ_min", "λ_max", "κ", "linear laws' slowest rate [1/s]"], rows))
     if not missing:
         md.append("\nEvery law's defaults settle on every listed arm.")
-        return md + [""]
+    else:
+        md += _not_settled(study, missing)
+    md += _over_target(study, kappa)
+    return md + [""]
+
+
+def _not_settled(study: Study, missing: list[tuple[str, str]]) -> list[str]:
     words = []
     for a, n in missing:
         robot = load_arm(a)
@@ -436,7 +445,7 @@ def section_any_arm(study: Study) -> list[str]:
                 f"at h = {FINE_H:g} s it does not settle either")
         words.append(f"{label(n)} on {a} (its slowest mode moves joints "
                      f"{', '.join(map(str, slow))} together; {fine})")
-    md.append("\nNot settled: " + "; ".join(words) + ".\n")
+    md = ["\nNot settled: " + "; ".join(words) + ".\n"]
     listed = [(a, n) for a, n in missing if a != BY_PATH]
     why = ("" if not listed or any(n != "stsmc" for _, n in listed) else
            f"On the listed arms the misses are STSMC's ({', '.join(a for a, _ in listed)}): "
@@ -451,14 +460,74 @@ def section_any_arm(study: Study) -> list[str]:
         "so only computed torque, which decouples the joints through M(q), settles it. "
         "Wherever the design predicts this (a slowest rate under 0.5 1/s, or 1.5 1/s for "
         "STSMC), `arm3dof run` warns, names the reason and points to a smaller `--h` or "
-        "`arm3dof tune` (`default_caveat`). "
-        "Within 5 s no diagonal defaults can settle every law on Kinova or xArm7: the "
-        "fastest mode must stay stable at h (a velocity gain times λ_max/d times h at most "
-        "1.5), so with the coupling range κ = λ_max/λ_min the slowest mode decays at most at "
-        "about 1.5/(2hκ) and settles (2 %) in at least about 8hκ/1.5 — κ ≈ 122 on Kinova and "
-        "117 on xArm7 give at least 6.5 s and 6.2 s at h = 0.01 s (5 s needs κ ≲ 94, or "
-        "h ≲ 7.7 ms on Kinova); computed torque, which decouples the joints, settles them.")
-    return md + [""]
+        "`arm3dof tune` (`default_caveat`).")
+    return md
+
+
+def _over_target(study: Study, kappa: dict[str, float]) -> list[str]:
+    """Why a law's defaults take over TARGET seconds on a listed arm (or leave it unsettled),
+    per arm: the coupling bound where it explains it, else the law's own reason."""
+    h, rho = 0.01, Design.RHO
+    late = {k: v for k, v in study.any_arm.items()
+            if k[0] != BY_PATH and (not v[0] or v[1] > TARGET)}
+    if not late:
+        return [f"\nEvery law's defaults settle every listed arm within {TARGET:g} s."]
+    bound = {a: 8 * h * kappa[a] / rho for a, _ in late}
+    coupled = sorted({a for a in bound if bound[a] > TARGET})
+    md = [f"\nOver {TARGET:g} s on the listed arms (at h = {FINE_H:g} s in brackets): " +
+          "; ".join(f"{label(n)} on {a} "
+                    f"{f(v[1], 2) + ' s' if v[0] else 'not settled'} "
+                    f"({_fine(study, (a, n))})" for (a, n), v in late.items()) + ".\n"]
+    if coupled:
+        need = TARGET * rho / (8 * h)
+        md.append(
+            f"Coupling ({', '.join(coupled)}): no diagonal defaults settle every law there "
+            f"within {TARGET:g} s. The fastest mode must stay stable at h (a velocity gain times "
+            f"λ_max/d times h at most {rho:g}), so with the coupling range κ = λ_max/λ_min the "
+            f"slowest mode decays at most at about {rho:g}/(2hκ) and settles (2 %) in at least "
+            f"about 8hκ/{rho:g}: " +
+            ", ".join(f"κ ≈ {kappa[a]:.0f} on {a} gives at least {bound[a]:.1f} s" for a in coupled)
+            + f" at h = {h:g} s ({TARGET:g} s needs κ ≲ {need:.0f}); even at the stability limit "
+            f"itself (2 instead of {rho:g}) the bound is " +
+            ", ".join(f"{8 * h * kappa[a] / 2:.1f} s on {a}" for a in coupled) +
+            ", with the fastest mode ringing undamped. Computed torque, which decouples the "
+            "joints, settles them; so does a smaller h (in brackets).")
+    rest = [(a, n) for a, n in late if a not in coupled]
+    smoothed = [(a, n) for a, n in rest if n == "stsmc"]
+    if smoothed:
+        eps = get_controller("stsmc").default_eps
+        grid = np.linspace(1e-6, 4 * eps, 40001)
+        gain = np.tanh(grid / eps) / np.sqrt(grid)  # k1 |s|^½ tanh(s/ε) / |s|, per unit k1
+        at = 0.05
+        ratio = float(np.interp(at, grid, gain) / gain.max())
+        md.append(
+            f"STSMC ({', '.join(a for a, _ in smoothed)}): its defaults are capped by the same "
+            f"stability limit, on the largest gain |u|/|s| of k1 |s|^½ tanh(s/ε) (at |s| ≈ "
+            f"{grid[np.argmax(gain)]:.2f} rad/s for the thesis's ε = {eps:g}); near the "
+            f"surface that gain falls off like |s|^½ (at |s| = {at:g} rad/s it is "
+            f"{ratio:.2f} of the largest), so the slowest mode ends about that much slower than "
+            "the linear laws' with the same velocity gain; at a smaller h (in brackets) the cap "
+            "is higher. " + " ".join(_siblings(study, a) for a, _ in smoothed))
+    other = [(a, n) for a, n in rest if n != "stsmc"]
+    if other:
+        md.append("Not explained by either: " + ", ".join(f"{label(n)} on {a}"
+                                                          for a, n in other) + ".")
+    return md
+
+
+def _siblings(study: Study, arm: str) -> str:
+    """What STSMC's implicit form (ISTSMC: the same gains, no stability limit at h) and ASTA
+    (k1 adapted) do on ``arm``."""
+    words = []
+    for n in ("istsmc", "asta"):
+        ok, st, _ = study.any_arm[(arm, n)]
+        words.append(f"{label(n)} {f(st, 2) + ' s' if ok else 'not settled'}")
+    return f"On {arm}: " + ", ".join(words) + "."
+
+
+def _fine(study: Study, key: tuple[str, str]) -> str:
+    ok, st, _ = study.any_arm_fine[key]
+    return f"{f(st, 2)} s" if ok else "not settled"
 
 
 def section_gains(study: Study) -> list[str]:

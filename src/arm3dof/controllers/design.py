@@ -44,7 +44,9 @@ class Design:
         reach: the position error the torque limits are checked against [rad] (the any-arm
             scenarios' step is 0.3 rad).
         rate_min: the slowest decay rate [1/s] the defaults accept before raising the
-            velocity gain (1/s: a step settles to 2 % in about 4–5 s).
+            velocity gain (1.5/s: a step settles to 2 % in about 3–3.5 s; at 1/s it took
+            5.1 s on SO-100, over the 5 s every listed arm is asked to settle in —
+            docs/controllers.md, "Defaults on every listed arm").
     """
 
     inertia: np.ndarray
@@ -56,7 +58,7 @@ class Design:
     lam_max: float = 1.0
     locked_max: np.ndarray | None = None
     reach: float = 0.3
-    rate_min: float = 1.0
+    rate_min: float = 1.5
 
     #: the largest ``λ_max b h`` the defaults allow, ``b`` the velocity gain per unit of
     #: inertia [1/s]: a zero-order-held velocity loop ``v_{k+1} = (1 − λ b h) v_k`` is stable

@@ -31,8 +31,8 @@ class STSMC(Controller):
     :meth:`Design.pd_gains` (``Kp``, ``Kd``) aimed at a slowest decay rate of at least
     ``RATE_MIN`` = 3/s (three times the linear laws': the smoothed law acts weaker than its
     linear design near the surface): ``c = Kp/Kd``, ``k1 = Kd sqrt(ε)/0.763`` (the
-    steepest slope of ``k1 |s|^½ tanh(s/ε)``, reached at ``|s| ≈ 1.09 ε``, is then ``Kd``,
-    so the fastest mode keeps the design's margin at the control period) and
+    largest gain ``|u|/|s|`` of ``k1 |s|^½ tanh(s/ε)``, reached at ``|s| ≈ 1.09 ε``, is then
+    ``Kd``, so the fastest mode keeps the design's margin at the control period) and
     ``k2 = 0.01 k1`` [1/s]. Near the surface, ``tanh(s/ε)`` makes the ``k1 |s|^½`` term
     vanish like ``|s|^{3/2}`` while the ``k2`` integral acts like a spring, so a large ``k2``
     leaves ``s`` ringing; the thesis's own tuned gains have ``k2/k1`` of about 0.007–0.03.
