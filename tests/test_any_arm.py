@@ -24,6 +24,7 @@ from arm3dof.controllers.gains import (
     tuning_bounds,
 )
 from arm3dof.exceptions import UnsupportedModel
+from arm3dof.scenarios import resolve_scenario
 from arm3dof.studies.pso import Objective, TuneConfig, tune
 
 ROBOTS = ("ur5", "panda", "double_pendulum")
@@ -31,6 +32,20 @@ ROBOTS = ("ur5", "panda", "double_pendulum")
 #: h = 0.01 s, and why (docs/controllers.md): the tanh-smoothed twisting term is weak near
 #: the surface and Kinova's slowest mode under diagonal gains decays at about 0.6 1/s.
 UNSETTLED_DEFAULTS = {("stsmc", "kinova")}
+#: the settling time [s] the defaults are asked for on every listed arm (issue 21), and the
+#: (controller, robot) pairs that take longer for a reason other than the coupling bound
+#: (docs/controllers.md, "Defaults on every listed arm"): STSMC's smoothed twisting gain
+#: falls off near the surface, and its cap is set on its largest value.
+TARGET = 5.0
+SLOW_DEFAULTS = {("stsmc", "double_pendulum")}
+
+
+def coupling_bound(robot, h=0.01):
+    """The shortest 2 % settling [s] diagonal gains can give the arm's slowest mode with its
+    fastest stable at ``h`` (``8 h κ / RHO``, docs/controllers.md)."""
+    setup = resolve_scenario(robot, load_scenario("step"))
+    d = design_for(robot, setup.q0, passes=setup.passes)
+    return 8 * h * (d.lam_max / d.lam_min) / Design.RHO
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -132,6 +147,14 @@ def test_defaults_settle_the_step_on_every_listed_arm(arm, name):
         return
     assert all(np.isfinite(settle)), settle
     assert max(settle) < sc.duration
+    if (name, arm) in SLOW_DEFAULTS:
+        assert max(settle) > TARGET  # still true? then drop it from the list
+        fine = run_experiment(robot, sc.with_options(h=0.002), [name], on_divergence="mark")
+        assert max(s.settling_time for s in fine.metrics[name].step) <= TARGET
+    elif name != "ctc" and coupling_bound(robot) > TARGET:
+        assert max(settle) > TARGET  # the bound holds: no diagonal gains settle it sooner
+    else:
+        assert max(settle) <= TARGET
 
 
 def test_unsettled_defaults_are_warned_about_with_a_pointer_to_tune(caplog):
