@@ -13,6 +13,7 @@ Known bugs outside ``robot.py`` are ``xfail(strict=True)`` with the fix in the r
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -269,3 +270,14 @@ def test_usage_error_through_the_real_entry_point(tmp_path):
         "arm3dof: error: unknown scenario 'stepp'. Did you mean 'step'? Valid scenarios: "
         "disturbance, excite, lag, openloop, ramp, setpoint, sine, step"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_backend_setting_matplotlib_refuses_does_not_stop_a_command(tmp_path):
+    """``MPLBACKEND`` names a matplotlib backend; arm3dof draws on Agg canvases directly, so a
+    value matplotlib refuses at import (a traceback before) changes nothing."""
+    env = {**os.environ, "MPLBACKEND": "nonsense"}
+    proc = subprocess.run([PY, "-m", "arm3dof", "tune", "pid", "--swarm", "4", "--iters", "2",
+                           "--plots", "--out", str(tmp_path / "t")], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "t" / "convergence.png").stat().st_size > 0

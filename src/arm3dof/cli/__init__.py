@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -188,6 +189,9 @@ def _main(argv: list[str]) -> int:
     parser = _build_parser({command} if command else set())
     args = parser.parse_args(argv)  # usage errors, --help, --version: SystemExit, as argparse
     args.argv = argv
+    # arm3dof draws on matplotlib's Agg canvas directly and never reads the backend setting;
+    # a value matplotlib does not know (MPLBACKEND=nonsense) would make its import fail
+    os.environ.pop("MPLBACKEND", None)
     import logging
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
