@@ -501,7 +501,7 @@ def _over_target(study: Study, kappa: dict[str, float]) -> list[str]:
         at = 0.05
         ratio = float(np.interp(at, grid, gain) / gain.max())
         md.append(
-            f"STSMC ({', '.join(a for a, _ in smoothed)}): its defaults are capped by the same "
+            f"\nSTSMC ({', '.join(a for a, _ in smoothed)}): its defaults are capped by the same "
             f"stability limit, on the largest gain |u|/|s| of k1 |s|^½ tanh(s/ε) (at |s| ≈ "
             f"{grid[np.argmax(gain)]:.2f} rad/s for the thesis's ε = {eps:g}); near the "
             f"surface that gain falls off like |s|^½ (at |s| = {at:g} rad/s it is "
@@ -510,7 +510,7 @@ def _over_target(study: Study, kappa: dict[str, float]) -> list[str]:
             "is higher. " + " ".join(_siblings(study, a) for a, _ in smoothed))
     other = [(a, n) for a, n in rest if n != "stsmc"]
     if other:
-        md.append("Not explained by either: " + ", ".join(f"{label(n)} on {a}"
+        md.append("\nNot explained by either: " + ", ".join(f"{label(n)} on {a}"
                                                           for a, n in other) + ".")
     return md
 
