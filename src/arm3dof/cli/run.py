@@ -44,7 +44,7 @@ _FREEZE_REGISTERED = False
 
 def _freeze_at_exit() -> None:
     """At the interpreter's exit, the garbage collector's passes over every object left
-    (matplotlib's modules, the figures' artists) cost a fifth of a second: frozen by an
+    (the modules, the run's results and scene) cost about 0.07 s of CPU: frozen by an
     exit handler (:func:`gc.freeze`), they are left to the process's end. Nothing is lost:
     the run's files are closed when written, the streams flushed at exit as before."""
     global _FREEZE_REGISTERED
