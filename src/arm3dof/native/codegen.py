@@ -140,7 +140,11 @@ def _rk4_function(structure: Structure, smooth: bool, eps: float,
         sq, sv = q + kq * ci, v + kv * ci
         kq, kv = sv, acc(sq, sv)
         aq, av = aq + kq * wi, av + kv * wi
-    return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q + aq, v + av])
+    # the four stages rebuild the same parameter-only subexpressions (a body's mass times
+    # its lever, ...): merging identical nodes (same operation on the same operands, so the
+    # same bits) drops about a tenth of the step's instructions (Panda: 8,426 -> 7,688)
+    q_next, v_next = ca.cse([q + aq, v + av])
+    return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q_next, v_next])
 
 
 #: the plant step's C per (arm structure, friction law, eps, baked-in parameters), made once
