@@ -25,9 +25,13 @@ from typing import Any
 
 __all__ = ["LANES", "PROBLEM", "WORK", "StructSpec", "WorkSpec", "declarations"]
 
-#: Runs evaluated together, one lane each (AVX2 holds 4 doubles): the generated C's
-#: ``A3_LANES`` (:mod:`.simd`) and the lane layout Python fills and reads.
-LANES = 4
+#: Runs evaluated together, one lane each: the generated C's ``A3_LANES`` (:mod:`.simd`)
+#: and the lane layout Python fills and reads. The plant step is a long chain of dependent
+#: operations (ABA's passes over the joints), bound by latency more than by arithmetic: 8
+#: lanes (one AVX-512 register, or two AVX2 ones) give the processor two independent
+#: chains where 4 gave one, 8-15 % less time per run on Panda's step than 4 lanes (16 were
+#: slower again: registers spill). A run computes the same bits in any lane of any width.
+LANES = 8
 
 #: field kinds: (ctypes type, C type)
 _KINDS: dict[str, tuple[Any, str]] = {

@@ -2,11 +2,11 @@
 
 CasADi's own C evaluates a function on one point. The closed loop runs batches of runs that
 share the function, so here every work value is ``LANES`` doubles (one per run) and every
-instruction a loop over the lanes, which the compiler turns into vector instructions (4
-doubles per AVX2 instruction). The instructions are CasADi's own (``Function.instruction_*``),
-in CasADi's order, each lane computing exactly what CasADi's scalar C computes for that run
-(the same IEEE operations, no contraction), so a run gives the same bits in any lane of any
-group.
+instruction a loop over the lanes, which the compiler turns into vector instructions (8
+doubles: one AVX-512 instruction, or two AVX2 ones). The instructions are CasADi's own
+(``Function.instruction_*``), in CasADi's order, each lane computing exactly what CasADi's
+scalar C computes for that run (the same IEEE operations, no contraction), so a run gives the
+same bits in any lane of any group.
 
 Layout: input ``i`` is ``arg[i]``, its nonzero ``k`` of lane ``l`` at ``arg[i][k * LANES +
 l]``; outputs likewise in ``res``. A NULL input reads as zeros, a NULL output is skipped.
@@ -48,7 +48,8 @@ _BINARY_OPS = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV, ca.OP_POW, ca.OP_CONS
 
 
 #: operations glibc's vector math library (libmvec, AVX2) computes 4 lanes at once; with
-#: ``A3_MVEC`` defined the helpers call it (at most 4 ulp from libm's scalar result)
+#: ``A3_MVEC`` defined the helpers call it on each quarter of lanes in turn (at most 4 ulp
+#: from libm's scalar result; the same 4-lane function whatever ``LANES``, so the same bits)
 _MVEC = {ca.OP_SIN: "_ZGVdN4v_sin", ca.OP_COS: "_ZGVdN4v_cos", ca.OP_TANH: "_ZGVdN4v_tanh",
          ca.OP_EXP: "_ZGVdN4v_exp"}
 
@@ -56,16 +57,20 @@ _MVEC = {ca.OP_SIN: "_ZGVdN4v_sin", ca.OP_COS: "_ZGVdN4v_cos", ca.OP_TANH: "_ZGV
 def prelude() -> str:
     """The vector type and one lane-by-lane helper per operation (once per file)."""
     lines = [f"typedef double a3v __attribute__((vector_size({8 * LANES})));",
-             f"#if defined(A3_MVEC) && (!defined(__AVX2__) || {LANES} != 4)",
+             "typedef double a3q __attribute__((vector_size(32)));",
+             f"#if defined(A3_MVEC) && (!defined(__AVX2__) || {LANES} % 4 != 0)",
              "#undef A3_MVEC", "#endif", "#ifdef A3_MVEC",
-             *(f"extern a3v {fn}(a3v);" for fn in _MVEC.values()), "#endif"]
+             *(f"extern a3q {fn}(a3q);" for fn in _MVEC.values()), "#endif"]
     for op, expr in _LANEWISE.items():
         args = "a3v a, a3v b" if op in _BINARY_OPS else "a3v a"
         lanes = (f"a3v r; int l; for (l = 0; l < {LANES}; ++l) r[l] = {_lanewise_body(expr)}; "
                  "return r;")
         head = f"static inline a3v a3_op{op}({args}) {{"
         if op in _MVEC:
-            lines += [head, "#ifdef A3_MVEC", f"  return {_MVEC[op]}(a);", "#else",
+            quads = ("a3v r; int h; for (h = 0; h < " + str(LANES) + "; h += 4) { a3q x; "
+                     "__builtin_memcpy(&x, (double*)&a + h, sizeof x); x = " + _MVEC[op]
+                     + "(x); __builtin_memcpy((double*)&r + h, &x, sizeof x); } return r;")
+            lines += [head, "#ifdef A3_MVEC", f"  {quads}", "#else",
                       f"  {lanes}", "#endif", "}"]
         else:
             lines.append(f"{head} {lanes} }}")
