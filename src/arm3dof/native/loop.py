@@ -25,6 +25,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import weakref
 from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Any, NoReturn
@@ -44,6 +45,11 @@ __all__ = ["BUILDS", "LoopOutput", "attempt", "closed_loop", "cores"]
 #: The process's compiled loops.
 BUILDS = Builds()
 _structures: dict[str, Any] = {}
+#: per plant batch (its ``models`` fixed when it is made): the ids of its models, the
+#: signatures of the distinct ones and their stacked parameters (a sweep's chunk runs every
+#: controller on one batch: its models are hashed once, not once per controller)
+_facts: weakref.WeakKeyDictionary[Any, tuple[tuple[int, ...], frozenset[str], np.ndarray]] = \
+    weakref.WeakKeyDictionary()
 
 
 def cores() -> int:
@@ -157,6 +163,24 @@ def _params(models: list[pin.Model]) -> np.ndarray:
     return np.ascontiguousarray(np.stack([rows[id(m)] for m in models]))
 
 
+def _plant_facts(plant: Any, models: list[pin.Model]) -> tuple[frozenset[str], np.ndarray]:
+    """The signatures of the distinct ``models`` of ``plant`` and their parameters
+    (:func:`_params`), remembered for a plant batch while it lives and holds the same model
+    objects (a single-model plant is not remembered: its model may be edited in place)."""
+    ids = tuple(map(id, models))
+    hit = _facts.get(plant) if len(models) > 1 else None
+    if hit is not None and hit[0] == ids:
+        return hit[1], hit[2]
+    sigs = frozenset(_signature(m) for m in dict.fromkeys(models))
+    pp = _params(models)
+    if len(models) > 1:
+        try:
+            _facts[plant] = (ids, sigs, pp)
+        except TypeError:  # a plant that cannot be weakly referenced: not remembered
+            pass
+    return sigs, pp
+
+
 class _Declined(Exception):
     """The native loop cannot take the problem and the NumPy path may (``"auto"``)."""
 
@@ -237,13 +261,16 @@ def _run(
         _refuse(backend, f"a plant of type {type(plant).__name__}")
     cm = ctrl.model.model
     sig = _signature(cm)  # the symbolic dynamics are made only to trace (source())
-    if any(m is not cm and _signature(m) != sig for m in dict.fromkeys(models)):
-        _refuse(backend, "a plant model's kinematics differ from the controller model's")
+    pc = _params([cm])
+    if all(m is cm for m in models):
+        pp = pc
+    else:
+        sigs, pp = _plant_facts(plant, models)
+        if sigs != {sig}:
+            _refuse(backend, "a plant model's kinematics differ from the controller model's")
     batch, n, steps = ctrl.batch, ctrl.n, t.size
     fv, fs, smooth, eps, f_stride = _friction(plant, friction, n)
     eps = eps if smooth else 1.0  # the sign law has no boundary layer
-    pc = _params([cm])
-    pp = pc if all(m is cm for m in models) else _params(models)
     if pp.shape[0] not in (1, batch):
         raise ConfigError(f"{pp.shape[0]} plant models for {batch} runs")
     one_plant = len({id(m) for m in models}) == 1
