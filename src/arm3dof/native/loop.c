@@ -80,20 +80,23 @@ static void run_group(const A3Problem* J, int g, double* buf) {
     const double* a_ctrl[9] = {q, v, st, qr, vr, ar, gains, NULL, cfg};
     double* r_ctrl[3] = {u, s, st2};
     a3_ctrl(a_ctrl, r_ctrl);
-    for (int l = 0; l < L; ++l) {
-      if (!valid[l] || done[l] < T) continue;
-      int b = run[l];
-      if (J->cost) {
-        double sum = 0.0;
-        for (int j = 0; j < n; ++j) {
-          double e = q[j * L + l] - qi[j];
-          if (J->wrap[j]) e = wrapped(e);
-          sum += fabs(e);
-        }
-        eabs[(size_t)i * L + l] = sum;
-        for (int j = 0; j < n; ++j) useq[((size_t)i * n + j) * L + l] = u[j * L + l];
-      } else {
-        size_t o = ((size_t)b * T + i) * n;
+    if (J->cost) {
+      /* every lane, lanes innermost (vector code): a lane that diverged or pads the group
+       * computes values nobody reads; each lane adds its joints in order, as before */
+      double* ei = eabs + (size_t)i * L;
+      for (int l = 0; l < L; ++l) ei[l] = 0.0;
+      for (int j = 0; j < n; ++j) {
+        const double* qj = q + (size_t)j * L;
+        if (J->wrap[j])
+          for (int l = 0; l < L; ++l) ei[l] += fabs(wrapped(qj[l] - qi[j]));
+        else
+          for (int l = 0; l < L; ++l) ei[l] += fabs(qj[l] - qi[j]);
+      }
+      memcpy(useq + (size_t)i * n * L, u, sizeof(double) * (size_t)n * L);
+    } else {
+      for (int l = 0; l < L; ++l) {
+        if (!valid[l] || done[l] < T) continue;
+        size_t o = ((size_t)run[l] * T + i) * n;
         for (int j = 0; j < n; ++j) {
           J->q_out[o + j] = q[j * L + l];
           J->v_out[o + j] = v[j * L + l];
@@ -104,28 +107,37 @@ static void run_group(const A3Problem* J, int g, double* buf) {
     }
     if (i == T - 1) break;
     if (m) memcpy(st, st2, sizeof(double) * (size_t)m * L);
-    for (int l = 0; l < L; ++l) {
-      const double* td = NULL;
-      if (J->tau_d)
-        td = J->tau_d + ((size_t)i * (J->taud_rows ? J->B : 1) + (J->taud_rows ? run[l] : 0)) * n;
-      for (int j = 0; j < n; ++j) uh[j * L + l] = td ? u[j * L + l] - td[j] : u[j * L + l];
+    const double* held = u; /* the torque held over the period: u, or u - tau_d */
+    if (J->tau_d) {
+      const size_t rows = J->taud_rows ? (size_t)J->B : 1;
+      for (int l = 0; l < L; ++l) {
+        const double* td = J->tau_d + ((size_t)i * rows + (J->taud_rows ? run[l] : 0)) * n;
+        for (int j = 0; j < n; ++j) uh[j * L + l] = u[j * L + l] - td[j];
+      }
+      held = uh;
     }
     for (int k = 0; k < J->substeps; ++k) {
-      const double* a_rk[7] = {q, v, uh, dt, pp, fv, fs};
+      const double* a_rk[7] = {q, v, held, dt, pp, fv, fs};
       double* r_rk[2] = {qn, vn};
       a3_rk4(a_rk, r_rk);
-      memcpy(q, qn, sizeof(double) * (size_t)n * L);
-      memcpy(v, vn, sizeof(double) * (size_t)n * L);
+      double* tq = q; /* the step's result becomes the state: swap, no copy */
+      q = qn;
+      qn = tq;
+      double* tv = v;
+      v = vn;
+      vn = tv;
+    }
+    int bad[L];
+    for (int l = 0; l < L; ++l) bad[l] = 0;
+    for (int j = 0; j < n; ++j) {
+      const double *qj = q + (size_t)j * L, *vj = v + (size_t)j * L;
+      for (int l = 0; l < L; ++l)
+        bad[l] |= !isfinite(qj[l]) | !isfinite(vj[l]) | (fabs(vj[l]) > J->max_speed);
     }
     int running = 0;
     for (int l = 0; l < L; ++l) {
       if (done[l] < T) continue;
-      int bad = 0;
-      for (int j = 0; j < n; ++j) {
-        double qj = q[j * L + l], vj = v[j * L + l];
-        if (!isfinite(qj) || !isfinite(vj) || fabs(vj) > J->max_speed) bad = 1;
-      }
-      if (bad) { /* diverged: park the lane at its start, it is no longer recorded */
+      if (bad[l]) { /* diverged: park the lane at its start, it is no longer recorded */
         done[l] = i + 1;
         for (int j = 0; j < n; ++j) {
           q[j * L + l] = J->q0[(size_t)run[l] * n + j];
@@ -138,25 +150,38 @@ static void run_group(const A3Problem* J, int g, double* buf) {
     }
     if (!running) break;
   }
+  double total[L];
+  int finished = 0; /* a lane ran the whole horizon: every sample of every lane is stored */
+  for (int l = 0; l < L; ++l) finished |= valid[l] && done[l] == T;
+  if (J->cost && finished) {
+    /* J of every lane at once (lanes innermost); each lane sums in time order as before */
+    double prev[L], du[L];
+    const double* last = useq + (size_t)(T - 1) * n * L;
+    for (int l = 0; l < L; ++l) total[l] = prev[l] = 0.0;
+    for (int i = 0; i < T; ++i) {
+      const double* ui = useq + (size_t)i * n * L;
+      for (int l = 0; l < L; ++l) du[l] = 0.0;
+      for (int j = 0; j < n; ++j)
+        for (int l = 0; l < L; ++l) du[l] += fabs(ui[j * L + l] - last[j * L + l]);
+      const double* ei = eabs + (size_t)i * L;
+      if (i > 0) {
+        const double dti = J->t[i] - J->t[i - 1];
+        for (int l = 0; l < L; ++l) {
+          double f = ei[l] + J->w * du[l];
+          total[l] += dti * (0.5 * (f + prev[l]));
+          prev[l] = f;
+        }
+      } else {
+        for (int l = 0; l < L; ++l) prev[l] = ei[l] + J->w * du[l];
+      }
+    }
+  }
   for (int l = 0; l < L; ++l) {
     if (!valid[l]) continue;
     int b = run[l], k_div = done[l];
     J->diverged_k[b] = k_div;
     if (J->cost) {
-      if (k_div < T) {
-        J->cost[b] = INFINITY;
-        continue;
-      }
-      double total = 0.0, prev = 0.0;
-      for (int i = 0; i < T; ++i) {
-        double du = 0.0;
-        for (int j = 0; j < n; ++j)
-          du += fabs(useq[((size_t)i * n + j) * L + l] - useq[((size_t)(T - 1) * n + j) * L + l]);
-        double f = eabs[(size_t)i * L + l] + J->w * du;
-        if (i > 0) total += (J->t[i] - J->t[i - 1]) * (0.5 * (f + prev));
-        prev = f;
-      }
-      J->cost[b] = isfinite(total) ? total : INFINITY;
+      J->cost[b] = k_div < T || !isfinite(total[l]) ? INFINITY : total[l];
     } else if (k_div < T) {
       for (int i = k_div; i < T; ++i) {
         size_t o = ((size_t)b * T + i) * n;
