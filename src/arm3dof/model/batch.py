@@ -61,20 +61,13 @@ def stack_models(models: Sequence[pin.Model]) -> pin.Model:
     Raises:
         ConfigError: no models, models of different layouts, or ``nq != nv``.
     """
-    if not models:
-        raise ConfigError("stack_models needs at least one model")
+    _check_layout(models)
     first = models[0]
-    kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
-    if first.nq != first.nv:
-        raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
     out = pin.Model()
     out.name = f"{first.name}x{len(models)}"
     out.gravity = first.gravity
     armature = []
     for k, mk in enumerate(models):
-        if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
-                or mk.nv != first.nv or list(mk.parents) != list(first.parents)):
-            raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
         offset = out.njoints - 1
         for j in range(1, mk.njoints):
             jm = mk.joints[j]
@@ -90,6 +83,25 @@ def stack_models(models: Sequence[pin.Model]) -> pin.Model:
         armature.append(np.asarray(mk.armature, dtype=float))
     out.armature = np.concatenate(armature)
     return out
+
+
+def _check_layout(models: Sequence[pin.Model]) -> None:
+    """What :func:`stack_models` refuses: no models, ``nq != nv``, or a model whose joint
+    layout (kinds, parents, nv) is not model 0's.
+
+    Raises:
+        ConfigError: the message names the model.
+    """
+    if not models:
+        raise ConfigError("stack_models needs at least one model")
+    first = models[0]
+    kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
+    if first.nq != first.nv:
+        raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
+    for k, mk in enumerate(models):
+        if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
+                or mk.nv != first.nv or list(mk.parents) != list(first.parents)):
+            raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
 
 
 class PlantBatch:
@@ -118,11 +130,8 @@ class PlantBatch:
         if self.batch == 0:
             raise ConfigError("a plant batch needs at least one plant model")
         check_plants(self.batch, f"a batch of {self.batch} plants")
-        self.forests = []  # (first run, last run + 1, forest model, its data)
-        for start in range(0, self.batch, self.GROUP):
-            stop = min(self.batch, start + self.GROUP)
-            forest = stack_models(self.models[start:stop])
-            self.forests.append((start, stop, forest, forest.createData()))
+        _check_layout(self.models)  # refused here; the forests are made on first use
+        self._forests: list[tuple[int, int, pin.Model, pin.Data]] | None = None
         self.nq = self.nv = int(self.models[0].nv)
         self.threads = 1
         self._fv = self._fs = None
@@ -144,6 +153,20 @@ class PlantBatch:
                         self._fs[b] = np.broadcast_to(np.asarray(f.coulomb, dtype=float), (n,))
                 law, eps = laws.pop()
                 self._smooth, self._eps = law == "smooth", float(eps)
+
+    @property
+    def forests(self) -> list[tuple[int, int, pin.Model, pin.Data]]:
+        """``(first run, last run + 1, forest model, its data)`` per :attr:`GROUP` plants,
+        made on first use: the NumPy path's plant step needs them, the native loop reads
+        :attr:`models` (stacking and ``createData`` were a tenth of a sweep's time)."""
+        if self._forests is None:
+            forests = []
+            for start in range(0, self.batch, self.GROUP):
+                stop = min(self.batch, start + self.GROUP)
+                forest = stack_models(self.models[start:stop])
+                forests.append((start, stop, forest, forest.createData()))
+            self._forests = forests
+        return self._forests
 
     def threads_for(self, batch: int) -> int:
         return 1
