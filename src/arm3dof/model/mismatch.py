@@ -152,9 +152,10 @@ class PlantChange:
         if self.engine == "mujoco" and importlib.util.find_spec("mujoco") is None:
             raise ConfigError('engine = "mujoco" needs MuJoCo: pip install "arm3dof[mujoco]"')
         given = self._mujoco_given()
-        opts = parse_mujoco_keys(given, self.engine)  # refuses them on the Pinocchio plant
-        for k in given:  # normalised (per-joint values as tuples), still hashable
-            object.__setattr__(self, k, getattr(opts, k))
+        if given:  # none given (a sweep's draws): nothing to refuse or normalise
+            opts = parse_mujoco_keys(given, self.engine)  # refuses them on the Pinocchio plant
+            for k in given:  # normalised (per-joint values as tuples), still hashable
+                object.__setattr__(self, k, getattr(opts, k))
         payload = _finite(self.payload, "payload [kg]")
         scale = _finite(self.mass_scale, "mass_scale")
         fscale = _finite(self.friction_scale, "friction_scale")
