@@ -98,9 +98,10 @@ def _check_layout(models: Sequence[pin.Model]) -> None:
     kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
     if first.nq != first.nv:
         raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
+    parents = list(first.parents)
     for k, mk in enumerate(models):
         if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
-                or mk.nv != first.nv or list(mk.parents) != list(first.parents)):
+                or mk.nv != first.nv or list(mk.parents) != parents):
             raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
 
 
@@ -186,8 +187,9 @@ class PlantBatch:
 
     def aba_kernel(self, batch: int):
         """Forward dynamics for the simulator's hot loop (see :meth:`Dynamics.aba_kernel`)."""
-        self._check(batch)
-        forests, aba, n, world = self.forests, pin.aba, self.nv, pin.Convention.WORLD
+        self._check(batch)  # at once; the forests only when the kernel first runs (the
+        # simulator asks for a kernel on either path and the native loop never calls it)
+        aba, n, world = pin.aba, self.nv, pin.Convention.WORLD
         fv, fs, smooth, eps = self._fv, self._fs, self._smooth, self._eps
         tau = np.empty((batch, self.nv))
         fbuf = np.empty((batch, self.nv))
@@ -201,7 +203,7 @@ class PlantBatch:
                 t = subtract_friction(u, v, fv, fs, smooth, eps, tau, fbuf)
             qf, vf, tf = q.reshape(-1), v.reshape(-1), t.reshape(-1)
             out = out_t.T
-            for start, stop, model, data in forests:
+            for start, stop, model, data in self.forests:
                 i, j = start * n, stop * n
                 out[start:stop] = aba(model, data, qf[i:j], vf[i:j], tf[i:j],
                                        world).reshape(-1, n)
