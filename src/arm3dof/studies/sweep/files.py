@@ -227,12 +227,17 @@ def _columns(chunks: Sequence[Path],
 
 
 
-def _write_chunk(out: Path, chunk: int, rows: list[list[Any]], key: str = "") -> Path:
-    """Write a chunk atomically, the checksum of the sweep's ``key`` and its bytes in its
-    name (:func:`_digest`); any other file of that chunk (a damaged one being replaced) is
-    removed after."""
+def _chunk_bytes(out: Path, chunk: int, rows: list[list[Any]],
+                 key: str = "") -> tuple[Path, bytes]:
+    """A chunk's file and bytes: its ``rows`` as CSV, the checksum of the sweep's ``key`` and
+    those bytes in its name (:func:`_digest`); :func:`_store_chunk` writes them."""
     data = _csv_text(rows).encode("utf-8")
-    path = out / "chunks" / f"chunk-{chunk:05d}-{_digest(data, key)}.csv"
+    return out / "chunks" / f"chunk-{chunk:05d}-{_digest(data, key)}.csv", data
+
+
+def _store_chunk(out: Path, chunk: int, path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temp file, fsync, rename), then remove any
+    other file of that chunk (a damaged one being replaced)."""
     atomic_write_bytes(path, data)
     for other in _chunk_files(out, chunk):
         if other != path:

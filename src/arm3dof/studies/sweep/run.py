@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import hashlib
 import json
@@ -24,7 +25,7 @@ from ...scenarios import ResolvedScenario, Scenario
 from .config import differences, read_config
 from .draws import Distributions, draw_samples
 from .executors import run_dask, run_inprocess, run_processes
-from .files import _columns, _concatenate, _write_chunk, chunk_keys, verified_chunks
+from .files import _chunk_bytes, _columns, _concatenate, _store_chunk, chunk_keys, verified_chunks
 from .plan import SweepPlan, plan_sweep
 from .summary import boxplots, summarise
 
@@ -232,18 +233,29 @@ def _execute(plan: SweepPlan, out: Path, resume: bool, overwrite: bool,
     simulated = 0.0
     log.info("sweep: %d samples in %d chunks (%d on disk) with %s", samples, n_chunks, done,
              plan.executor)
-    with contextlib.closing(stream):
+    # a chunk's file is written (fsynced, renamed) on one thread beside the next chunk's
+    # simulation, so the disk's wait is not the sweep's; a failed write is raised at the
+    # next chunk or at the end, and an interrupted sweep still waits for the files it has
+    writes: list[concurrent.futures.Future[Path]] = []
+    with contextlib.closing(stream), concurrent.futures.ThreadPoolExecutor(1) as writer:
         for chunk, chunk_rows in stream:
             if len(chunk_rows) != rows[chunk]:
                 raise ConfigError(f"sweep: chunk {chunk} came back with {len(chunk_rows)} "
                                   f"rows, not {rows[chunk]}")
-            paths[chunk] = _write_chunk(out, chunk, chunk_rows, key=config["digest"])
+            for w in writes:
+                if w.done():
+                    w.result()  # a failed write stops the sweep here
+            path, data = _chunk_bytes(out, chunk, chunk_rows, key=config["digest"])
+            writes.append(writer.submit(_store_chunk, out, chunk, path, data))
+            paths[chunk] = path
             done += 1
             computed += 1
             computed_samples += len(chunk_rows) // len(names)
             simulated = time.perf_counter() - t_start
             if progress is not None:
                 progress(done, n_chunks, chunk)
+    for w in writes:
+        w.result()
 
     ordered = [paths[c] for c in range(n_chunks)]
     files = {"sweep.json": out / "sweep.json", "samples.csv": _concatenate(out, ordered)}
