@@ -115,8 +115,12 @@ def _control_function(ctrl: Controller, structure: Structure,
         raise ValueError(f"{ctrl.name}.control() did not return the state {missing}")
     st_new = ca.vertcat(*(_column(new[k], n, f"state {k!r}") for k in names)) if names \
         else ca.SX.zeros(0, 1)
-    return ca.Function("a3_ctrl", [q, v, st, qr, vr, ar, gains, pc, cfg],
-                       [_column(u, n, "torque"), _column(s, n, "sliding variable"), st_new])
+    # a law that asks the model for several quantities (the mass matrix, the bias torques)
+    # traces their kinematics once each: merging identical nodes (the same operation on the
+    # same operands, so the same bits) computes each joint's sin and cos once (Panda's
+    # super-twisting law: 12 of each -> 6)
+    outs = ca.cse([_column(u, n, "torque"), _column(s, n, "sliding variable"), st_new])
+    return ca.Function("a3_ctrl", [q, v, st, qr, vr, ar, gains, pc, cfg], outs)
 
 
 def _rk4_function(structure: Structure, smooth: bool, eps: float,
