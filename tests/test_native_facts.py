@@ -66,3 +66,19 @@ def test_the_memo_goes_with_the_batch():
     del plant
     gc.collect()
     assert gone() is None  # the memo does not keep the batch alive
+
+
+def test_a_plant_that_cannot_be_remembered_still_runs():
+    """A plant batch that cannot be hashed (it defines ``__eq__``) is simply not remembered."""
+    a = arm("arm3dof")
+
+    class Unhashable(PlantBatch):
+        def __eq__(self, other):
+            return self is other
+
+        __hash__ = None  # type: ignore[assignment]
+
+    plant = Unhashable([plant_model(a.robot, PlantChange(payload=p)) for p in (0.0, 0.5)])
+    res = _run(a, plant, "pid")
+    fresh = _run(a, _batch(a, (0.0, 0.5)), "pid")
+    assert np.array_equal(res.q, fresh.q, equal_nan=True)

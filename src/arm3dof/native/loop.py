@@ -22,6 +22,7 @@ same inputs give the same bytes.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
@@ -168,16 +169,17 @@ def _plant_facts(plant: Any, models: list[pin.Model]) -> tuple[frozenset[str], n
     (:func:`_params`), remembered for a plant batch while it lives and holds the same model
     objects (a single-model plant is not remembered: its model may be edited in place)."""
     ids = tuple(map(id, models))
-    hit = _facts.get(plant) if len(models) > 1 else None
+    try:
+        hit = _facts.get(plant) if len(models) > 1 else None
+    except TypeError:  # a plant that cannot be hashed or weakly referenced
+        hit = None
     if hit is not None and hit[0] == ids:
         return hit[1], hit[2]
     sigs = frozenset(_signature(m) for m in dict.fromkeys(models))
     pp = _params(models)
     if len(models) > 1:
-        try:
+        with contextlib.suppress(TypeError):  # such a plant is not remembered
             _facts[plant] = (ids, sigs, pp)
-        except TypeError:  # a plant that cannot be weakly referenced: not remembered
-            pass
     return sigs, pp
 
 
