@@ -93,7 +93,7 @@ int main(void) {{
     out = subprocess.run([str(tmp_path / "w")], capture_output=True, text=True)
     assert out.returncode == 0
     n, m, g, p, t = 3, 2, 6, 30, 11
-    assert int(out.stdout) == 4 * (12 * n + 2 * m + g + p + 3 + cost * t * (n + 1))
+    assert int(out.stdout) == 4 * (14 * n + 2 * m + g + p + 3 + cost * t * (n + 1))
 
 
 def test_the_law_compiles_alone_without_the_plant(tmp_path):

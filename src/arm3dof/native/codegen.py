@@ -4,15 +4,18 @@ Two functions are generated, for one arm (its kinematic structure; masses and in
 inputs) and one controller configuration (class, law, switching, torque limits, anti-windup, wrapped
 joints; the gains, the control period and eps are inputs):
 
-* ``a3_ctrl(q, v, st, q_ref, v_ref, a_ref, gains, pc, [h, eps]) -> (u, s, st⁺)``: the law's
-  :meth:`~arm3dof.controllers.base.Controller.control` traced on
+* ``a3_ctrl(q, v, st, q_ref, v_ref, a_ref, gains, pc, [h, eps]) -> (u, s, st⁺, [trig])``:
+  the law's :meth:`~arm3dof.controllers.base.Controller.control` traced on
   :class:`~arm3dof.native.symbolic_ops.SymbolicOps` (``st`` its internal state, the
   :attr:`~arm3dof.controllers.base.Controller.state_names` one after the other; ``pc`` the
-  controller model's inertial parameters);
-* ``a3_rk4(q, v, u, dt, pp, fv, fs) -> (q⁺, v⁺)``: one classic RK4 step of the plant (torque
-  held, friction ``(u − fs∘sgn(v)) − fv∘v`` inside every stage, ``sgn`` the sign or
+  controller model's inertial parameters); ``trig`` (``res[3]``, NULL: not asked for)
+  receives the sines and cosines of ``q`` the law takes (:data:`TRIG_OUT`);
+* ``a3_rk4(q, v, u, dt, pp, fv, fs, [trig]) -> (q⁺, v⁺)``: one classic RK4 step of the plant
+  (torque held, friction ``(u − fs∘sgn(v)) − fv∘v`` inside every stage, ``sgn`` the sign or
   ``tanh(v/eps)``), in the order of operations of :func:`arm3dof.simulate.simulate`'s NumPy
-  path; ``pp`` the plant's inertial parameters.
+  path; ``pp`` the plant's inertial parameters; ``trig`` (``arg[7]``, or NULL) the law's
+  sines and cosines of the same ``q``, which its first stage reads instead of computing
+  them again (:data:`TRIG_IN`: the same values, so the same bits).
 
 Both are written as C by :mod:`arm3dof.native.simd` on several runs at once (one lane per
 run); ``loop.c`` (:mod:`arm3dof.native.loop`) drives them over the horizon and the batch.
@@ -30,7 +33,7 @@ from ..controllers.base import Controller
 from ..model.symbolic import PARAMS_PER_BODY, Structure
 from .interface import declarations
 from .probe import Probe, check_law, gain_rows, state_rows
-from .simd import LANES, emit, prelude
+from .simd import LANES, emit, prelude, trig_of_q
 from .symbolic_ops import SymbolicOps
 
 __all__ = ["MAX_INSTRUCTIONS", "LoopCode", "Probe", "check_law", "control_function", "gain_rows",
@@ -53,7 +56,8 @@ class LoopCode:
             (``a3_ctrl_io``, which ``loop.c`` reports) and ``plant``.
         header: the includes, ``A3_LANES`` and the lane helpers (:func:`~.simd.prelude`),
             what ``law`` and ``plant`` each need.
-        law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring) — with
+        law: ``a3_ctrl`` alone (C on lanes of runs; its arguments: module docstring, its
+            ``res`` four pointers, the fourth NULL or ``(2n) × LANES`` doubles) — with
             ``header``, a translation unit of its own (an exported law without the plant).
         plant: ``a3_rk4`` alone.
         n: joints. states: the law's internal state values per run (``m n``).
@@ -151,27 +155,43 @@ def _rk4_function(structure: Structure, smooth: bool, eps: float,
     return ca.Function("a3_rk4", [q, v, u, dt, pp, fv, fs], [q_next, v_next])
 
 
-#: the plant step's C per (arm structure, friction law, eps, baked-in parameters), made once
+#: the plant step per (arm structure, friction law, eps, baked-in parameters), traced once
 #: per process: it does not depend on the law (0.15 s of tracing for the thesis arm, 0.4 s
-#: for Panda, shared by every law of a sweep or a comparison)
-_PLANTS: dict[tuple[int, bool, float, bytes | None], tuple[Structure, str]] = {}
+#: for Panda, shared by every law of a sweep or a comparison); its C per set of sines and
+#: cosines it reads from the law (:data:`TRIG_IN`)
+_PLANTS: dict[tuple[int, bool, float, bytes | None], tuple[Structure, ca.Function,
+                                                            dict[frozenset, str]]] = {}
+#: ``a3_ctrl``'s extra output and ``a3_rk4``'s extra input: the sines and cosines of the
+#: positions the law computes, which the first RK4 stage of the period (at the same
+#: positions) reads instead of computing them again (``(2n) × LANES``, :func:`~.simd.emit`)
+TRIG_OUT, TRIG_IN = 3, 7
 
 
-def _plant_c(structure: Structure, smooth: bool, eps: float,
-             pp_const: np.ndarray | None) -> str:
-    """``a3_rk4``'s C (:func:`_rk4_function` emitted), memoised in this process."""
+def _plant(structure: Structure, smooth: bool, eps: float,
+           pp_const: np.ndarray | None) -> tuple[ca.Function, dict[frozenset, str]]:
+    """``a3_rk4`` (:func:`_rk4_function`) and its C texts so far, memoised in this process."""
     fixed = None if pp_const is None else np.asarray(pp_const, dtype=float).tobytes()
     key = (id(structure), bool(smooth), float(eps), fixed)
     hit = _PLANTS.get(key)
     if hit is not None and hit[0] is structure:
-        return hit[1]
+        return hit[1], hit[2]
     fr = _rk4_function(structure, smooth, eps, pp_const)
     if fr.n_instructions() > MAX_INSTRUCTIONS:
         raise ValueError(f"the plant step would be {fr.n_instructions():,} instructions; at "
                          f"most {MAX_INSTRUCTIONS:,} are compiled")
-    text = emit(fr, "a3_rk4")
-    _PLANTS[key] = (structure, text)
-    return text
+    _PLANTS[key] = (structure, fr, {})
+    return fr, _PLANTS[key][2]
+
+
+def _plant_c(structure: Structure, smooth: bool, eps: float, pp_const: np.ndarray | None,
+             law_trig: frozenset[tuple[int, int]] = frozenset()) -> str:
+    """``a3_rk4``'s C, reading from ``arg[TRIG_IN]`` the sines and cosines of ``law_trig``
+    it also takes of the positions (memoised in this process)."""
+    fr, texts = _plant(structure, smooth, eps, pp_const)
+    shared = law_trig & trig_of_q(fr)
+    if shared not in texts:
+        texts[shared] = emit(fr, "a3_rk4", trig_in=TRIG_IN, shared=shared)
+    return texts[shared]
 
 
 def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
@@ -202,11 +222,11 @@ def generate(ctrl: Controller, structure: Structure, smooth: bool = False,
         raise ValueError(f"{ctrl.name}'s native law would be {fc.n_instructions():,} "
                          f"instructions; at most {MAX_INSTRUCTIONS:,} are compiled")
     header = "\n".join(["#include <math.h>", f"#define A3_LANES {LANES}", prelude()])
-    plant = _plant_c(structure, smooth, float(eps), pp_const)
     try:
-        law = emit(fc, "a3_ctrl")
+        law = emit(fc, "a3_ctrl", trig_out=TRIG_OUT)
     except NotImplementedError as exc:
         raise ValueError(f"{ctrl.name}'s law: {exc}") from None
+    plant = _plant_c(structure, smooth, float(eps), pp_const, trig_of_q(fc))
     io = [fc.nnz_in(i) for i in range(fc.n_in())] + [fc.nnz_out(i) for i in range(fc.n_out())]
     sizes = f"static const int a3_ctrl_io[{len(io)}] = {{{', '.join(map(str, io))}}};\n"
     source = "\n".join([header, declarations(), law, sizes, plant])

@@ -144,7 +144,7 @@ WORK = WorkSpec("A3Work", PROBLEM.name, (
     ("q", "p->n"), ("v", "p->n"), ("st", "p->m"), ("st2", "p->m"), ("u", "p->n"),
     ("s", "p->n"), ("uh", "p->n"), ("qn", "p->n"), ("vn", "p->n"), ("qr", "p->n"),
     ("vr", "p->n"), ("ar", "p->n"), ("gains", "p->G"), ("pp", "p->P"), ("fv", "p->n"),
-    ("fs", "p->n"), ("cfg", "2"), ("dt", "1"),
+    ("fs", "p->n"), ("cfg", "2"), ("dt", "1"), ("trig", "2 * p->n"),
     ("useq", "p->cost ? (size_t)p->T * (size_t)p->n : 0"),
     ("eabs", "p->cost ? (size_t)p->T : 0"),
 ))

@@ -55,7 +55,7 @@ static void run_group(const A3Problem* J, int g, double* buf) {
   double *q = W.q, *v = W.v, *st = W.st, *st2 = W.st2, *u = W.u, *s = W.s, *uh = W.uh;
   double *qn = W.qn, *vn = W.vn, *qr = W.qr, *vr = W.vr, *ar = W.ar, *gains = W.gains;
   double *pp = W.pp, *fv = W.fv, *fs = W.fs, *cfg = W.cfg, *dt = W.dt, *useq = W.useq;
-  double* eabs = W.eabs;
+  double *eabs = W.eabs, *trig = W.trig;
   gather(q, J->q0, n, n, run);
   gather(v, J->v0, n, n, run);
   if (m) gather(st, J->st0, m, m, run);
@@ -78,7 +78,7 @@ static void run_group(const A3Problem* J, int g, double* buf) {
         ar[j * L + l] = ai[j];
       }
     const double* a_ctrl[9] = {q, v, st, qr, vr, ar, gains, NULL, cfg};
-    double* r_ctrl[3] = {u, s, st2};
+    double* r_ctrl[4] = {u, s, st2, trig}; /* trig: the sines and cosines of q it takes */
     a3_ctrl(a_ctrl, r_ctrl);
     if (J->cost) {
       /* every lane, lanes innermost (vector code): a lane that diverged or pads the group
@@ -117,7 +117,9 @@ static void run_group(const A3Problem* J, int g, double* buf) {
       held = uh;
     }
     for (int k = 0; k < J->substeps; ++k) {
-      const double* a_rk[7] = {q, v, held, dt, pp, fv, fs};
+      /* the first stage of the period's first step is at q: it reads the law's sines and
+       * cosines of q instead of computing them again (the same values) */
+      const double* a_rk[8] = {q, v, held, dt, pp, fv, fs, k == 0 ? trig : NULL};
       double* r_rk[2] = {qn, vn};
       a3_rk4(a_rk, r_rk);
       double* tq = q; /* the step's result becomes the state: swap, no copy */
@@ -236,7 +238,10 @@ int a3_loop(const A3Problem* p) {
  * trace memo (memo.py) is run once on the first sample and compared with the NumPy law
  * before a process uses it, after its declared sizes (a3_ctrl_io: the values of each of
  * the 9 inputs, then of the 3 outputs; -1 past them) were found to be the law's. */
-void a3_law(const double** arg, double** res) { a3_ctrl(arg, res); }
+void a3_law(const double** arg, double** res) {
+  double* r[4] = {res[0], res[1], res[2], NULL}; /* the sines and cosines are not asked for */
+  a3_ctrl(arg, r);
+}
 int a3_law_io(int i) { return i >= 0 && i < 12 ? a3_ctrl_io[i] : -1; }
 
 /* The library's description, checked before any call (build.py): joints, lanes, the key

@@ -21,7 +21,7 @@ import casadi as ca
 
 from .interface import LANES  # the runs evaluated together (declared with the struct)
 
-__all__ = ["LANES", "emit"]
+__all__ = ["LANES", "emit", "trig_of_q"]
 
 #: vector arithmetic (GCC/Clang vector extensions: one instruction per lane group)
 _ARITH = {ca.OP_ADD: "{a}+{b}", ca.OP_SUB: "{a}-{b}", ca.OP_MUL: "{a}*{b}",
@@ -41,6 +41,8 @@ _LANEWISE = {ca.OP_POW: "pow(x,y)", ca.OP_CONSTPOW: "pow(x,y)", ca.OP_FMIN: "fmi
              ca.OP_ATAN: "atan(x)", ca.OP_FLOOR: "floor(x)", ca.OP_CEIL: "ceil(x)",
              ca.OP_NOT: "(double)(!x)", ca.OP_ERF: "erf(x)", ca.OP_LOG1P: "log1p(x)",
              ca.OP_EXPM1: "expm1(x)", ca.OP_SIGN: "(x<0.?-1.:(x>0.?1.:x))"}
+#: the operations a position's sine and cosine are (shared between functions: :func:`emit`)
+_TRIG = {ca.OP_SIN: 0, ca.OP_COS: 1}
 _BINARY_OPS = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV, ca.OP_POW, ca.OP_CONSTPOW,
                ca.OP_FMIN, ca.OP_FMAX, ca.OP_ATAN2, ca.OP_FMOD, ca.OP_COPYSIGN, ca.OP_HYPOT,
                ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_AND, ca.OP_OR,
@@ -90,9 +92,35 @@ def _number(x: float) -> str:
     return repr(float(x))
 
 
-def emit(f: ca.Function, name: str) -> str:
+def trig_of_q(f: ca.Function) -> frozenset[tuple[int, int]]:
+    """The ``(joint, 0 for sin | 1 for cos)`` that ``f`` takes of its first input's entries
+    directly (its positions ``q``; what :func:`emit` can share between two functions)."""
+    found: set[tuple[int, int]] = set()
+    qslot: dict[int, int] = {}
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        i, o = f.instruction_input(k), f.instruction_output(k)
+        if op in _TRIG and i[0] in qslot:
+            found.add((qslot[i[0]], _TRIG[op]))
+        if op != ca.OP_OUTPUT:
+            qslot.pop(o[0], None)
+            if op == ca.OP_INPUT and i[0] == 0:
+                qslot[o[0]] = i[1]
+    return frozenset(found)
+
+
+def emit(f: ca.Function, name: str, trig_out: int | None = None,
+         trig_in: int | None = None,
+         shared: frozenset[tuple[int, int]] = frozenset()) -> str:
     """The C of ``static void name(const double** arg, double** res)``: ``f`` on
     :data:`LANES` runs at once (module docstring); :func:`prelude` must come first.
+
+    The sine and cosine of a position (:func:`trig_of_q`) can be shared between two
+    functions of the same ``q``: with ``trig_out``, each one ``f`` computes is also stored in
+    ``res[trig_out]`` (when not NULL) at ``(2 joint + 0|1) * LANES``; with ``trig_in``, those
+    of ``shared`` are read from ``arg[trig_in]`` when it is not NULL (else computed). The
+    value read is the value stored (the same operation on the same lanes), so the bits
+    are those of computing it again.
 
     Raises:
         NotImplementedError: ``f`` has an operation this emitter does not know (it names it).
@@ -102,9 +130,26 @@ def emit(f: ca.Function, name: str) -> str:
     size = max(1, f.sz_w())
     lines = [f"static void {name}(const double** arg, double** res) {{",
              "  " + " ".join(f"a3v w{j};" for j in range(size)), "  int l;"]
+    qslot: dict[int, int] = {}  # work slots holding a position q[j] as it was read
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         i, o = f.instruction_input(k), f.instruction_output(k)
+        pair = (qslot[i[0]], _TRIG[op]) if op in _TRIG and i[0] in qslot else None
+        if op != ca.OP_OUTPUT:
+            qslot.pop(o[0], None)
+            if op == ca.OP_INPUT and i[0] == 0:
+                qslot[o[0]] = i[1]
+        if pair is not None and trig_in is not None and pair in shared:
+            src, at = f"arg[{trig_in}]", (2 * pair[0] + pair[1]) * LANES
+            lines.append(f"  if ({src}) {{ for (l = 0; l < {LANES}; ++l) w{o[0]}[l] = "
+                         f"{src}[{at} + l]; }} else {{ w{o[0]} = a3_op{op}(w{i[0]}); }}")
+            continue
+        if pair is not None and trig_out is not None:
+            dst, at = f"res[{trig_out}]", (2 * pair[0] + pair[1]) * LANES
+            lines.append(f"  w{o[0]} = a3_op{op}(w{i[0]});")
+            lines.append(f"  if ({dst}) {{ for (l = 0; l < {LANES}; ++l) {dst}[{at} + l] = "
+                         f"w{o[0]}[l]; }}")
+            continue
         if op == ca.OP_INPUT:
             src, at = f"arg[{i[0]}]", i[1] * LANES
             lines.append(f"  if ({src}) {{ for (l = 0; l < {LANES}; ++l) w{o[0]}[l] = "
