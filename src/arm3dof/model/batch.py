@@ -61,20 +61,13 @@ def stack_models(models: Sequence[pin.Model]) -> pin.Model:
     Raises:
         ConfigError: no models, models of different layouts, or ``nq != nv``.
     """
-    if not models:
-        raise ConfigError("stack_models needs at least one model")
+    _check_layout(models)
     first = models[0]
-    kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
-    if first.nq != first.nv:
-        raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
     out = pin.Model()
     out.name = f"{first.name}x{len(models)}"
     out.gravity = first.gravity
     armature = []
     for k, mk in enumerate(models):
-        if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
-                or mk.nv != first.nv or list(mk.parents) != list(first.parents)):
-            raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
         offset = out.njoints - 1
         for j in range(1, mk.njoints):
             jm = mk.joints[j]
@@ -90,6 +83,26 @@ def stack_models(models: Sequence[pin.Model]) -> pin.Model:
         armature.append(np.asarray(mk.armature, dtype=float))
     out.armature = np.concatenate(armature)
     return out
+
+
+def _check_layout(models: Sequence[pin.Model]) -> None:
+    """What :func:`stack_models` refuses: no models, ``nq != nv``, or a model whose joint
+    layout (kinds, parents, nv) is not model 0's.
+
+    Raises:
+        ConfigError: the message names the model.
+    """
+    if not models:
+        raise ConfigError("stack_models needs at least one model")
+    first = models[0]
+    kinds = [first.joints[j].shortname() for j in range(1, first.njoints)]
+    if first.nq != first.nv:
+        raise ConfigError("stacked plants need nq == nv (revolute/prismatic joints)")
+    parents = list(first.parents)
+    for k, mk in enumerate(models):
+        if ([mk.joints[j].shortname() for j in range(1, mk.njoints)] != kinds
+                or mk.nv != first.nv or list(mk.parents) != parents):
+            raise ConfigError(f"plant model {k} does not have the joint layout of model 0")
 
 
 class PlantBatch:
@@ -118,11 +131,8 @@ class PlantBatch:
         if self.batch == 0:
             raise ConfigError("a plant batch needs at least one plant model")
         check_plants(self.batch, f"a batch of {self.batch} plants")
-        self.forests = []  # (first run, last run + 1, forest model, its data)
-        for start in range(0, self.batch, self.GROUP):
-            stop = min(self.batch, start + self.GROUP)
-            forest = stack_models(self.models[start:stop])
-            self.forests.append((start, stop, forest, forest.createData()))
+        _check_layout(self.models)  # refused here; the forests are made on first use
+        self._forests: list[tuple[int, int, pin.Model, pin.Data]] | None = None
         self.nq = self.nv = int(self.models[0].nv)
         self.threads = 1
         self._fv = self._fs = None
@@ -145,6 +155,20 @@ class PlantBatch:
                 law, eps = laws.pop()
                 self._smooth, self._eps = law == "smooth", float(eps)
 
+    @property
+    def forests(self) -> list[tuple[int, int, pin.Model, pin.Data]]:
+        """``(first run, last run + 1, forest model, its data)`` per :attr:`GROUP` plants,
+        made on first use: the NumPy path's plant step needs them, the native loop reads
+        :attr:`models` (stacking and ``createData`` were a tenth of a sweep's time)."""
+        if self._forests is None:
+            forests = []
+            for start in range(0, self.batch, self.GROUP):
+                stop = min(self.batch, start + self.GROUP)
+                forest = stack_models(self.models[start:stop])
+                forests.append((start, stop, forest, forest.createData()))
+            self._forests = forests
+        return self._forests
+
     def threads_for(self, batch: int) -> int:
         return 1
 
@@ -163,8 +187,9 @@ class PlantBatch:
 
     def aba_kernel(self, batch: int):
         """Forward dynamics for the simulator's hot loop (see :meth:`Dynamics.aba_kernel`)."""
-        self._check(batch)
-        forests, aba, n, world = self.forests, pin.aba, self.nv, pin.Convention.WORLD
+        self._check(batch)  # at once; the forests only when the kernel first runs (the
+        # simulator asks for a kernel on either path and the native loop never calls it)
+        aba, n, world = pin.aba, self.nv, pin.Convention.WORLD
         fv, fs, smooth, eps = self._fv, self._fs, self._smooth, self._eps
         tau = np.empty((batch, self.nv))
         fbuf = np.empty((batch, self.nv))
@@ -178,7 +203,7 @@ class PlantBatch:
                 t = subtract_friction(u, v, fv, fs, smooth, eps, tau, fbuf)
             qf, vf, tf = q.reshape(-1), v.reshape(-1), t.reshape(-1)
             out = out_t.T
-            for start, stop, model, data in forests:
+            for start, stop, model, data in self.forests:
                 i, j = start * n, stop * n
                 out[start:stop] = aba(model, data, qf[i:j], vf[i:j], tf[i:j],
                                        world).reshape(-1, n)
