@@ -92,6 +92,8 @@ class GainSchema:
         elif a.ndim != 2 or a.shape[1] != n:
             raise InvalidGains(f"{law}: gain {g!r} must be (B, {n}), got {a.shape}")
         strict = g in self.positive
+        if np.isfinite(a).all() and bool((a > 0).all() if strict else (a >= 0).all()):
+            return a  # the common case at once; the loop below names the first bad value
         for row in a:
             for j, x in enumerate(row):
                 if not np.isfinite(x):
