@@ -138,6 +138,46 @@ def test_ticks_as_matplotlibs_locator_and_formatter():
         assert ax.yaxis.get_major_formatter().get_offset() == ours.offset
 
 
+def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
+    """Spans from 1e-300 to 1e300, around 0, near their size, or offset by up to 1e17
+    spans (the offset text) or anywhere; some of no span at all (matplotlib widens them):
+    the ticks inside the view and their labels are matplotlib's."""
+    import warnings
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    rng = np.random.default_rng(3)
+    cases = [(-3.32e-15, 3.99e-15, 5), (1e-290, 3e-290, 5), (0.0, 0.0, 5), (7.0, 7.0, 4),
+             (1e300, 1e300, 5), (-1e-300, 1e-300, 9), (12345.678, 12345.679, 5)]
+    for i in range(600):
+        span = 10 ** rng.uniform(-300, 300)
+        centre = [0.0, span * 10 ** rng.uniform(0, 3), span * 10 ** rng.uniform(3, 17),
+                  10 ** rng.uniform(-300, 300)][i % 4] * rng.choice([-1, 1])
+        lo = centre + rng.uniform(-1, 1) * span
+        hi = lo if i % 50 == 7 else lo + span * rng.uniform(0.01, 10)
+        cases.append((lo, hi, int(rng.integers(1, 10))))
+    for i, (lo, hi, nbins) in enumerate(cases):
+        steps = [1, 2, 2.5, 5, 10] if i % 2 else [1, 2, 5, 10]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "identical low and high ylims"
+            ax.set_ylim(lo, hi)
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        values, labels = _shown(ax.yaxis)
+        ours = linear_ticks(lo, hi, nbins, steps)
+        assert labels == ours.labels, (lo, hi, nbins)
+        assert np.allclose(values, ours.values, rtol=1e-9, atol=0), (lo, hi, nbins)
+        assert ax.yaxis.get_major_formatter().get_offset() == ours.offset, (lo, hi, nbins)
+        vlo, vhi = ax.get_ylim()
+        assert all(vlo - 1e-10 * (vhi - vlo) <= v <= vhi + 1e-10 * (vhi - vlo)
+                   for v in ours.values), (lo, hi, nbins)
+
+
 # ----------------------------------------------------------------------------- the PNGs
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Ticks", "auto_bins", "linear_ticks", "tick_locations"]
+__all__ = ["Ticks", "auto_bins", "linear_ticks", "tick_locations", "view_limits"]
 
 #: matplotlib's ``axes.formatter.limits``: scientific notation at 10^k, k ≤ -5 or k ≥ 6.
 _POWER_LIMITS = (-5, 6)
@@ -38,13 +38,15 @@ def _staircase(steps: Sequence[float]) -> np.ndarray:
 
 def _nonsingular(vmin: float, vmax: float, expander: float = 1e-13,
                  tiny: float = 1e-14) -> tuple[float, float]:
+    """matplotlib's ``transforms.nonsingular`` (``increasing=True``): ``vmin`` < ``vmax``,
+    a range too small for its magnitude (or near 0, or not finite) widened."""
     if not (math.isfinite(vmin) and math.isfinite(vmax)):
         return -expander, expander
-    swapped = vmax < vmin
-    if swapped:
+    if vmax < vmin:
         vmin, vmax = vmax, vmin
+    vmin, vmax = float(vmin), float(vmax)
     maxabs = max(abs(vmin), abs(vmax))
-    if maxabs < (1e6 / tiny) * np.finfo(float).tiny:
+    if maxabs < (1e6 / tiny) * float(np.finfo(float).tiny):
         vmin, vmax = -expander, expander
     elif vmax - vmin <= maxabs * tiny:
         if vmax == 0 and vmin == 0:
@@ -52,9 +54,15 @@ def _nonsingular(vmin: float, vmax: float, expander: float = 1e-13,
         else:
             vmin -= expander * abs(vmin)
             vmax += expander * abs(vmax)
-    if swapped:
-        vmin, vmax = vmax, vmin
     return vmin, vmax
+
+
+def view_limits(vmin: float, vmax: float) -> tuple[float, float]:
+    """The limits a matplotlib axis views when set to ``vmin .. vmax`` (``set_xlim`` /
+    ``set_ylim`` pass them through its locator's ``nonsingular``): in increasing order,
+    widened by 5 % of their magnitude when they (nearly) coincide, ``-0.05 .. 0.05``
+    around 0 (below about 1e-287) or when not finite."""
+    return _nonsingular(vmin, vmax, expander=0.05, tiny=1e-15)
 
 
 def _scale_range(vmin: float, vmax: float, n: int, threshold: float = 100) -> tuple[float,
@@ -193,12 +201,14 @@ def format_ticks(locs: np.ndarray, view: tuple[float, float]) -> tuple[list[str]
 
 def linear_ticks(vmin: float, vmax: float, nbins: int,
                  steps: Sequence[float] = (1, 2, 2.5, 5, 10)) -> Ticks:
-    """The ticks a linear matplotlib axis viewing ``vmin .. vmax`` draws with
-    ``MaxNLocator(nbins, steps)`` and ``ScalarFormatter``: those inside the view."""
-    locs = tick_locations(vmin, vmax, nbins, steps)
-    labels, offset = format_ticks(locs, (vmin, vmax))
-    lo, hi = sorted((vmin, vmax))
-    tol = 1e-10 * max(1.0, abs(hi - lo))
+    """The ticks a linear matplotlib axis set to ``vmin .. vmax`` (viewing
+    :func:`view_limits` of them) draws with ``MaxNLocator(nbins, steps)`` and
+    ``ScalarFormatter``: those inside the view, to 1e-10 of its span (matplotlib's
+    ``Axis._update_ticks``)."""
+    lo, hi = view_limits(vmin, vmax)
+    locs = tick_locations(lo, hi, nbins, steps)
+    labels, offset = format_ticks(locs, (lo, hi))
+    tol = 1e-10 * (hi - lo)
     keep = [(float(v), s) for v, s in zip(locs, labels, strict=True)
             if lo - tol <= v <= hi + tol]
     return Ticks([v for v, _ in keep], [s for _, s in keep], offset)
