@@ -50,6 +50,23 @@ def _runs(case: str) -> tuple[dict, dict]:
                                             torque_limit=np.array([20, 1e4, 8, 20, 20, 20.0]))
         kw["disturbance_window"] = (2.0, 2.5)
         return runs, kw
+    if case == "scaled":  # offset texts and powers of ten on the y axes (item: room)
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, u=r.u * 1e-3 + 12345.678, s=r.s * 1e-7,
+                                           v=r.v * 1e12, e=r.e * 1e7)}, kw
+    if case == "scaled_neg":
+        r = make_result("STSMC", 7)
+        return {"STSMC": dataclasses.replace(r, u=r.u * 1e-4 - 98765.4321, q=r.q * 1e12,
+                                             s=r.s * 1e-12 + 0.37e-12)}, kw
+    if case == "one_sample":  # t0 == t1: matplotlib widens the time limits
+        return {"SMC": make_result("SMC", T=1)}, {"zoom": None, "disturbance_window": None}
+    if case == "one_sample_zoomed":
+        return {"SMC": make_result("SMC", T=1), "PID": make_result("PID", T=1)}, kw
+    if case == "zoom_outside":  # the zoom shows no sample: the whole run's values
+        return three(), {"zoom": (20.0, 30.0), "disturbance_window": (1.0, 1.5)}
+    if case == "tiny":  # values of 1e-290: matplotlib views them as -0.05 .. 0.05
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, s=r.s * 1e-290, e=r.e * 1e-310)}, kw
     assert case == "one_unzoomed"
     return {"SMC": make_result("SMC")}, {"zoom": None, "disturbance_window": (1.0, 1.5)}
 
@@ -73,11 +90,14 @@ def _pairs(case: str):
 # ----------------------------------------------------------------------------- agreement
 
 
-@pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed"])
+@pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed", "scaled",
+                                  "scaled_neg", "one_sample", "one_sample_zoomed",
+                                  "zoom_outside", "tiny"])
 def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
     for name, fig, spec in _pairs(case):
         fig.canvas.draw()
         lay = layout(spec)
+        assert draw_png(spec).startswith(b"\x89PNG"), name  # and it draws
         assert (lay.canvas.width, lay.canvas.height) == tuple(
             round(v) for v in fig.bbox.size), name
         assert len(fig.axes) == len(lay.axes), name

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from arm3dof.simulate.result import SimResult
 
+from ..raster.ticks import view_limits
 from .runs import _cut
 from .style import _colors, _styles
 from .window import DisturbanceWindows, Zoom, _Band, _Window, _windows, resolve_zoom, step_bands
@@ -125,10 +126,16 @@ def visible_y(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]], t0: float, 
     return np.concatenate(out) if out else np.empty(0)
 
 
+#: The largest limit [the values' unit]: the span between two limits stays finite.
+_LIMIT_MAX = float(np.finfo(float).max) / 4
+
+
 def limits_of(ok: np.ndarray, div: np.ndarray, levels: Sequence[float] = ()
               ) -> tuple[float, float] | None:
     """Padded y-limits for the values ``ok`` (runs that did not diverge, references) and
-    ``div`` (diverged runs, shown up to one extra span) and the ``levels``; None if empty."""
+    ``div`` (diverged runs, shown up to one extra span) and the ``levels``; None if empty.
+    Limits an axis can view (:func:`~arm3dof.viz.raster.ticks.view_limits`: a span too
+    small for its magnitude, or about 0, widened as matplotlib widens it) and finite."""
     base = ok if ok.size else div
     if base.size == 0:
         return None
@@ -139,11 +146,12 @@ def limits_of(ok: np.ndarray, div: np.ndarray, levels: Sequence[float] = ()
         hi = min(max(hi, float(div.max())), hi + span)
     for v in levels:
         lo, hi = min(lo, float(v)), max(hi, float(v))
+    lo, hi = max(lo, -_LIMIT_MAX), min(hi, _LIMIT_MAX)
     if hi - lo <= 1e-12 * max(1.0, abs(lo), abs(hi)):  # a flat line: some room around it
         d = 0.05 * abs(hi) if hi != 0 else 0.05
         lo, hi = lo - d, hi + d
     pad = 0.06 * (hi - lo)
-    return lo - pad, hi + pad
+    return view_limits(max(lo - pad, -_LIMIT_MAX), min(hi + pad, _LIMIT_MAX))
 
 
 def fit_limits(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]], t0: float, t1: float,
@@ -154,10 +162,25 @@ def fit_limits(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]], t0: float,
                      visible_y(curves, t0, t1, diverged=True), levels)
 
 
+#: The y-limits of an axes that shows no value (matplotlib's autoscale of no data).
+EMPTY_LIMITS = (-0.055, 0.055)
+
+
+def y_limits(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]],
+             shown: tuple[float, float], run: tuple[float, float],
+             levels: Sequence[float] = ()) -> tuple[float, float]:
+    """The y-limits of an axes showing ``shown`` [s] of a run over ``run`` [s]: fitted to
+    the values shown (:func:`fit_limits`); to the whole run's when the span shows none (a
+    zoom outside the run); :data:`EMPTY_LIMITS` when the run has no finite value."""
+    return (fit_limits(curves, *shown, levels) or fit_limits(curves, *run, levels)
+            or EMPTY_LIMITS)
+
+
 def time_limits(t0: float, t1: float) -> tuple[float, float]:
     """X-limits ``t0 .. t1`` [s] with a little room on the left, so values at ``t0`` (the
-    torque peaks of a step) do not sit on the axis."""
-    return t0 - 0.015 * (t1 - t0), t1
+    torque peaks of a step) do not sit on the axis; a run of one sample (``t0 == t1``)
+    gets the limits matplotlib gives it (:func:`~arm3dof.viz.raster.ticks.view_limits`)."""
+    return view_limits(t0 - 0.015 * (t1 - t0), t1)
 
 
 def limit_too_far(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]], limit: float,
@@ -226,6 +249,11 @@ def inset_limits(curves: Sequence[tuple[np.ndarray, np.ndarray, bool]], t0: floa
                  t1: float) -> tuple[float, float]:
     """The inset's y-limits: every curve over the whole run ``t0 .. t1`` [s]."""
     return limits_of(visible_y(curves, t0, t1, diverged=None), np.empty(0)) or (-1.0, 1.0)
+
+
+def inset_time_limits(t0: float, t1: float) -> tuple[float, float]:
+    """The inset's x-limits: the whole run ``t0 .. t1`` [s] (widened if one sample)."""
+    return view_limits(t0, t1)
 
 
 def zoom_note(zoom: tuple[float, float] | None, t0: float, t1: float, title: str,
@@ -366,7 +394,6 @@ class PanelContent:
     ylim: tuple[float, float]
     span: tuple[float, float]  # the whole run [s] (the torque limits' lines span it)
     inset: InsetContent | None = None
-    ylim_fitted: tuple[float, float] | None = field(default=None, repr=False)
 
     @property
     def curves(self) -> list[Curve]:
@@ -402,15 +429,15 @@ def panel_content(view: _View, series: _Series, j: int) -> PanelContent:
     if band is not None:
         levels += [band.centre - band.half, band.centre + band.half]
     xlim = time_limits(s0, s1)
-    fitted = fit_limits(curves, s0, s1, levels)
-    ylim = fitted if fitted is not None else (-0.055, 0.055)
+    ylim = y_limits(curves, (s0, s1), (view.t0, view.t1), levels)
     out = PanelContent(refs, runs, [w for w in view.windows if w.applies(j)], band, limits,
-                       off_scale, peaks, xlim, ylim, (view.t0, view.t1), None, fitted)
+                       off_scale, peaks, xlim, ylim, (view.t0, view.t1), None)
     if view.zoom is not None:
         corner, wider = place_inset(curves, xlim, ylim)
         if wider is not None:
             out.ylim = wider
         spans = [view.zoom, *[(w.t0, w.t1) for w in out.windows]]
-        out.inset = InsetContent((*corner, INSET_W, INSET_H), (view.t0, view.t1),
+        out.inset = InsetContent((*corner, INSET_W, INSET_H),
+                                 inset_time_limits(view.t0, view.t1),
                                  inset_limits(curves, view.t0, view.t1), spans)
     return out

@@ -24,13 +24,14 @@ from matplotlib.transforms import Bbox, BboxTransform, BboxTransformTo, Transfor
 from .content import (
     INSET_H,
     INSET_W,
-    fit_limits,
     inset_limits,
+    inset_time_limits,
     limit_too_far,
     peak_of,
     place_inset,
     time_limits,
     visible_y,
+    y_limits,
 )
 from .drawing import _DIVERGED_GID
 from .style import (
@@ -121,14 +122,14 @@ def _visible_y(lines: Sequence[Line2D], t0: float, t1: float, *, diverged: bool 
     return visible_y(_triples(lines), t0, t1, diverged=diverged)
 
 
-def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = ()) -> None:
+def fit_y(ax: Axes, t0: float, t1: float, levels: Sequence[float] = (),
+          run: tuple[float, float] | None = None) -> None:
     """Y-limits for what the axes show between ``t0`` and ``t1`` [s]: the runs that did not
     diverge and the references, widened to show a diverged run up to one extra span on
     either side (beyond that its line runs off the axes), and the ``levels`` (e.g. the
-    torque limits, the band edges)."""
-    lims = fit_limits(_triples(ax.lines), t0, t1, levels)
-    if lims is not None:
-        ax.set_ylim(*lims)
+    torque limits, the band edges); the whole ``run``'s (its first and last time [s])
+    when the span shows no value (:func:`.content.y_limits`)."""
+    ax.set_ylim(*y_limits(_triples(ax.lines), (t0, t1), run or (t0, t1), levels))
 
 
 def set_time_range(ax: Axes, t0: float, t1: float) -> None:
@@ -230,7 +231,7 @@ def add_inset(ax: Axes, t0: float, t1: float, zoom: tuple[float, float],
     cx, cy = _place_inset(ax)
     bounds = (cx, cy, INSET_W, INSET_H)
     ylim = inset_limits(_triples(ax.lines), t0, t1)
-    ins = Inset(ax, bounds, (t0, t1), ylim)
+    ins = Inset(ax, bounds, inset_time_limits(t0, t1), ylim)
     data, frac = ins.data_transform, ins.box_transform
     ins.add(Rectangle((0.0, 0.0), 1.0, 1.0, transform=frac, facecolor=(1.0, 1.0, 1.0, 0.92),
                       linewidth=0))

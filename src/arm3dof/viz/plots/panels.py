@@ -58,7 +58,7 @@ def draw_panel(ax: Axes, view: _View, series: _Series, j: int) -> list[float]:
     band = series.bands.get(j)
     if band is not None:
         levels += [band.centre - band.half, band.centre + band.half]
-    fit_y(ax, s0, s1, levels)
+    fit_y(ax, s0, s1, levels, (view.t0, view.t1))
     _set_time_range(ax, s0, s1)
     ax.xaxis.set_major_locator(MaxNLocator(nbins=_TIME_BINS, steps=[1, 2, 2.5, 5, 10]))
     ax.grid(True, alpha=0.3)

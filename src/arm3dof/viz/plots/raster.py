@@ -68,6 +68,12 @@ def _time_ticks(spec: PanelSpec, xlim: tuple[float, float]) -> Ticks:
     return linear_ticks(xlim[0], xlim[1], nbins, steps)
 
 
+def _value_ticks(spec: PanelSpec, height: float, dpi: int) -> Ticks:
+    """The y ticks of an axes ``height`` [px] high (``nbins="auto"``)."""
+    nb = auto_bins(height * 72.0 / dpi, LABEL_PT, vertical=True)
+    return linear_ticks(*spec.content.ylim, nb)
+
+
 def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     """Place the axes of ``spec`` (see :func:`.layout.fit_grid`: equal axes, the room
     between them what their texts take, measured)."""
@@ -96,11 +102,11 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     bottom = below[-1] + margin + legend_h + (margin if legend_h else 0.0)
     ah = (H - top - bottom - sum(gaps)) / nrows
 
-    # the y ticks (they depend on the axes' height only), the offsets above the axes
+    # the y ticks on the provisional axes (their height is all they depend on): the room
+    # their labels and offset texts take, as fit_grid measures it
     yticks: dict[tuple[int, int], Ticks] = {}
     for r, k, p in cells:
-        nb = auto_bins(ah * 72.0 / dpi, LABEL_PT, vertical=True)
-        yticks[r, k] = linear_ticks(*p.content.ylim, nb)
+        yticks[r, k] = _value_ticks(p, ah, dpi)
         if yticks[r, k].offset:
             extra = c.line_height(LABEL_PT) + margin
             if r == 0:
@@ -149,7 +155,9 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     for r, k, p in cells:
         f = Frame(xs[k], ys[r], xs[k] + aw, ys[r] + ah, p.content.xlim, p.content.ylim)
         xt = _time_ticks(p, p.content.xlim)
-        placed.append(Placed(p, f, xt, yticks[r, k], f.x0 - tick - tick_w[k] - labelpad,
+        # the ticks drawn: for the final height (matplotlib picks them when it draws)
+        placed.append(Placed(p, f, xt, _value_ticks(p, ah, dpi),
+                             f.x0 - tick - tick_w[k] - labelpad,
                              f.y1 + tick + (xtick_h if p.xlabels else 0.0) + labelpad))
     return Layout(c, placed, legend, H - margin, (1.0 - _SUPTITLE_Y) * H)
 
