@@ -31,6 +31,9 @@ INSET_W, INSET_H, INSET_M = 0.42, 0.38, 0.03
 LIMIT_REACH = 1.5
 #: Maximum number of subplot columns in a per-joint grid.
 MAX_COLS = 3
+#: The smallest width and height of an axes [px]: a figure whose texts leave its axes no
+#: room (many joints, long names, a legend of many runs) still draws, its axes this small.
+MIN_AXES = 1.0
 
 
 #: The per-joint figures of a set, by file name: the quantity, its reference (or None), the

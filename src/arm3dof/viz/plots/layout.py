@@ -24,6 +24,8 @@ from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.text import Text
 
+from .content import MIN_AXES
+
 __all__ = ["fit_grid"]
 
 #: Margin kept free at the figure's edges and between neighbouring texts [points].
@@ -175,7 +177,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
     top += title_h[0]
     gaps = [below[r] + m.margin + title_h[r + 1] for r in range(nrows - 1)]
     bottom = below[-1] + m.margin + legend_h + (m.margin if legend_h else 0.0)
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     _place(grid, fig, [0.1 * W + c * W / ncols for c in range(ncols)], ys, 0.8 * W / ncols,
            ah)  # provisional columns: the y tick labels depend on the axes' height only
@@ -209,7 +211,8 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
         between = [max(overhang[c - 1], spill[c - 1]) + m.margin + max(left[c], spill[c])
                    for c in range(1, ncols)]
         right = max(overhang[-1], spill[-1]) + m.margin
-        return between, lead, (W - m.margin - lead - sum(between) - right) / ncols
+        return between, lead, max(MIN_AXES, (W - m.margin - lead - sum(between) - right)
+                                  / ncols)
 
     aw = W / ncols  # from above: the spill depends on the width it leaves
     for _ in range(8):
@@ -219,7 +222,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
         if converged:
             break
     xs = [m.margin + lead + c * aw + sum(between[:c]) for c in range(ncols)]
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     _place(grid, fig, xs, ys, aw, ah)
 

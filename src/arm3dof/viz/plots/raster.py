@@ -25,7 +25,7 @@ from ..raster.axes import (
 )
 from ..raster.canvas import Canvas, dash_pattern
 from ..raster.ticks import Ticks, auto_bins, linear_ticks
-from .content import Curve
+from .content import MIN_AXES, Curve
 from .rasterspec import CROSS_SIZE, PEAK_SIZE, FigureSpec, PanelSpec
 from .style import BAND as BAND_STYLE
 from .style import DISTURBANCE, INSET_EDGE, INSET_TEXT, LIMIT, ZOOM_SHADE
@@ -100,7 +100,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     top = margin + ((1.0 - _SUPTITLE_Y) * H + sup_h if sup_h else 0.0) + title_h[0]
     gaps = [below[r] + margin + title_h[r + 1] for r in range(nrows - 1)]
     bottom = below[-1] + margin + legend_h + (margin if legend_h else 0.0)
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
 
     # the y ticks on the provisional axes (their height is all they depend on): the room
     # their labels and offset texts take, as fit_grid measures it
@@ -139,7 +139,8 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
         between = [max(overhang[k - 1], spill[k - 1]) + margin + max(left[k], spill[k])
                    for k in range(1, ncols)]
         right = max(overhang[-1], spill[-1]) + margin
-        return between, lead, (W - margin - lead - sum(between) - right) / ncols
+        return between, lead, max(MIN_AXES, (W - margin - lead - sum(between) - right)
+                                  / ncols)
 
     aw = W / ncols
     for _ in range(8):
@@ -149,7 +150,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
         if converged:
             break
     xs = [margin + lead + k * aw + sum(between[:k]) for k in range(ncols)]
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     placed = []
     for r, k, p in cells:

@@ -45,12 +45,12 @@ class Frame:
     def tx(self, x: Any) -> Any:
         """Data x → pixels."""
         a, b = self.xlim
-        return self.x0 + (np.asarray(x, dtype=float) - a) / (b - a) * self.width
+        return self.x0 + (np.asarray(x, dtype=float) - a) / _span(a, b) * self.width
 
     def ty(self, y: Any) -> Any:
         """Data y → pixels (y down)."""
         a, b = self.ylim
-        return self.y1 - (np.asarray(y, dtype=float) - a) / (b - a) * self.height
+        return self.y1 - (np.asarray(y, dtype=float) - a) / _span(a, b) * self.height
 
     def sub(self, bounds: tuple[float, float, float, float], xlim: tuple[float, float],
             ylim: tuple[float, float]) -> Frame:
@@ -58,6 +58,12 @@ class Frame:
         bx, by, bw, bh = bounds
         return Frame(self.x0 + bx * self.width, self.y1 - (by + bh) * self.height,
                      self.x0 + (bx + bw) * self.width, self.y1 - by * self.height, xlim, ylim)
+
+
+def _span(a: float, b: float) -> float:
+    """``b - a``, or 1 when that is 0 or not finite (a degenerate view: no division by 0)."""
+    d = b - a
+    return d if d != 0 and np.isfinite(d) else 1.0
 
 
 def draw_grid(c: Canvas, f: Frame, xticks: Ticks, yticks: Ticks) -> None:

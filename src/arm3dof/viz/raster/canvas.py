@@ -103,7 +103,7 @@ class Canvas:
         from PIL import Image, ImageDraw
 
         self.dpi, self.s = dpi, scale
-        self.width, self.height = round(width * dpi), round(height * dpi)
+        self.width, self.height = max(1, round(width * dpi)), max(1, round(height * dpi))
         self.img = Image.new("RGB", (self.width * scale, self.height * scale), "white")
         self.draw = ImageDraw.Draw(self.img, "RGBA")
         self.ox, self.oy = 0.0, 0.0  # where this image's origin is in the figure [px]
@@ -188,7 +188,7 @@ class Canvas:
             cx, cy = self._xy(x, y)
             hx = {"l": 0.0, "m": w / 2, "r": float(w)}[anchor[0]]
             vy = {"a": 0.0, "t": 0.0, "m": h / 2, "s": float(h), "b": float(h), "d": float(h)}
-            self.img.paste(ink, (round(cx - hx), round(cy - vy[anchor[1]])), mask)
+            self._paste(ink, cx - hx, cy - vy[anchor[1]], mask)
             return
         lines = text.split("\n")
         step = self.line_step(size)
@@ -200,7 +200,18 @@ class Canvas:
                 continue
             mask, left, top = self._mask(ln, size, anchor)
             cx, cy = self._xy(x, y0 + i * step)
-            self.img.paste(ink, (round(cx) + left, round(cy) + top), mask)
+            if math.isfinite(cx) and math.isfinite(cy):
+                self._paste(ink, round(cx) + left, round(cy) + top, mask)
+
+    def _paste(self, ink: tuple[int, ...], x: float, y: float, mask: Any) -> None:
+        """``mask`` pasted in ``ink`` with its top left at ``(x, y)`` [drawn px] (rounded),
+        unless it falls outside the image (or its place is not finite)."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
+        w, h = mask.size
+        if x + w <= 0 or y + h <= 0 or x >= self.img.width or y >= self.img.height:
+            return
+        self.img.paste(ink, (round(x), round(y)), mask)
 
     def _mask(self, line: str, size: float, anchor: str) -> tuple[Any, int, int]:
         """The coverage of one line of text (an "L" image) and its offset from the anchor
@@ -240,12 +251,16 @@ class Canvas:
     def rect(self, x0: float, y0: float, x1: float, y1: float, fill: Color | None = None,
              edge: Color | None = None, width: float = 0.8) -> None:
         """A box [px] filled (``fill``, with its alpha) and/or framed ``width`` [pt]."""
-        a, b = self._xy(min(x0, x1), min(y0, y1))
-        c, d = self._xy(max(x0, x1), max(y0, y1))
+        if not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            return
+        w = max(1, round(self.pt(width) * self.s))
+        a, b, c, d = self._bounded(*self._xy(min(x0, x1), min(y0, y1)),
+                                   *self._xy(max(x0, x1), max(y0, y1)), pad=2 * w)
+        if c < a or d < b:
+            return
         if fill is not None:
             self.draw.rectangle([a, b, c, d], fill=rgba(fill))
         if edge is not None:  # four strips centred on the edges
-            w = max(1, round(self.pt(width) * self.s))
             lo, hi = w // 2, w - w // 2 - 1
             ink = rgba(edge)
             L, T, R, B = round(a), round(b), round(c), round(d)
@@ -253,10 +268,28 @@ class Canvas:
                         (L - lo, T - lo, L + hi, B + hi), (R - lo, T - lo, R + hi, B + hi)):
                 self.draw.rectangle(box, fill=ink)
 
+    def _bounded(self, a: float, b: float, c: float, d: float, pad: float
+                 ) -> tuple[float, float, float, float]:
+        """The box ``a, b .. c, d`` [drawn px] cut to the image and ``pad`` around it (the
+        part that shows; empty, ``c < a`` or ``d < b``, when none does)."""
+        w, h = self.img.size
+        return (max(a, -pad), max(b, -pad), min(c, w + pad), min(d, h + pad))
+
+    def _shows(self, pts: Sequence[tuple[float, float]], pad: float) -> bool:
+        """Whether the points [drawn px] are finite and their box meets the image."""
+        xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+        if not all(math.isfinite(v) for v in (*xs, *ys)):
+            return False
+        a, b, c, d = self._bounded(min(xs), min(ys), max(xs), max(ys), pad)
+        return a <= c and b <= d and max(xs) >= -pad and max(ys) >= -pad
+
     def polygon(self, xy: Sequence[tuple[float, float]], fill: Color | None,
                 edge: Color | None = None, width: float = 0.0) -> None:
-        """A filled polygon [px], framed ``width`` [pt] in ``edge`` if given."""
+        """A filled polygon [px], framed ``width`` [pt] in ``edge`` if given (nothing when
+        it lies off the image, or a point is not finite)."""
         pts = [self._xy(x, y) for x, y in xy]
+        if not self._shows(pts, 16.0):
+            return
         w = max(1, round(self.pt(width) * self.s)) if edge is not None and width > 0 else 0
         self.draw.polygon(pts, fill=None if fill is None else rgba(fill),
                           outline=None if not w else rgba(edge or "black"), width=w)
@@ -278,6 +311,8 @@ class Canvas:
         elif kind == "o":
             a, b = self._xy(x - r, y - r)
             c, d = self._xy(x + r, y + r)
+            if not self._shows([(a, b), (c, d)], 16.0):
+                return
             w = max(1, round(self.pt(width) * self.s))
             self.draw.ellipse([a, b, c, d], fill=rgba(face),
                               outline=None if edge is None else rgba(edge), width=w)
@@ -289,23 +324,33 @@ class Canvas:
     def segments(self, parts: Sequence[np.ndarray], color: Color, width: float,
                  dashes: tuple[float, ...] | None = None, round_joints: bool = True) -> None:
         """Polylines [px], each an (N, 2) array, ``width`` [pt] wide, dashed by the on/off
-        lengths ``dashes`` [pt] (the pattern carried on along each polyline)."""
+        lengths ``dashes`` [pt] (the pattern carried on along each polyline); broken where
+        a point is not finite, cut where they leave the image."""
         w = max(1, round(self.pt(width) * self.s))
         fill = rgba(color)
         # Pillow rounds the joints in Python (a pie slice per vertex): only for few points
         joint = "curve" if round_joints and w > 2 else None
         pattern = None if dashes is None else np.asarray(dashes) * self.pt(1.0) * self.s
-        for p in parts:
-            if len(p) < 2:
-                continue
-            q = (np.asarray(p, dtype=float) - (self.ox, self.oy)) * self.s
-            if pattern is None:
-                self.draw.line(q.ravel().tolist(), fill=fill, width=w,
-                               joint=joint if len(q) <= _ROUND_MAX else None)
-                continue
-            for piece in paths.dash(q, pattern):
-                self.draw.line(piece.ravel().tolist(), fill=fill, width=w,
-                               joint=None)
+        iw, ih = self.img.size
+        pad = 2.0 * w + 2.0
+        box = (-pad, -pad, iw + pad, ih + pad)  # the image, where the lines show
+        for part in parts:
+            drawn = (np.asarray(part, dtype=float) - (self.ox, self.oy)) * self.s
+            for piece in paths.finite_runs(drawn):
+                for q in paths.clip(piece, box):
+                    self._line(q, fill, w, joint, pattern)
+
+    def _line(self, q: np.ndarray, fill: tuple[int, int, int, int], w: int,
+              joint: str | None, pattern: np.ndarray | None) -> None:
+        """One polyline [drawn px, finite, on the image]."""
+        if len(q) < 2:
+            return
+        if pattern is None:
+            self.draw.line(q.ravel().tolist(), fill=fill, width=w,
+                           joint=joint if len(q) <= _ROUND_MAX else None)
+            return
+        for piece in paths.dash(q, pattern):
+            self.draw.line(piece.ravel().tolist(), fill=fill, width=w, joint=None)
 
     def polyline(self, x: np.ndarray, y: np.ndarray, color: Color, width: float,
                  dashes: tuple[float, ...] | None = None,
@@ -339,15 +384,34 @@ class Canvas:
         sub._fonts, sub._path = self._fonts, self._path
         return sub
 
-    def _box(self, x0: float, y0: float, x1: float, y1: float) -> tuple[int, int, int, int]:
-        return (math.floor((x0 - self.ox) * self.s), math.floor((y0 - self.oy) * self.s),
-                math.ceil((x1 - self.ox) * self.s), math.ceil((y1 - self.oy) * self.s))
+    def _box(self, x0: float, y0: float, x1: float, y1: float
+             ) -> tuple[int, int, int, int] | None:
+        """The drawn pixels covering ``x0, y0 .. x1, y1`` [px] cut to the image; None when
+        the box is empty, not finite or off the image."""
+        v = [(x0 - self.ox) * self.s, (y0 - self.oy) * self.s,
+             (x1 - self.ox) * self.s, (y1 - self.oy) * self.s]
+        if not all(math.isfinite(t) for t in v):
+            return None
+        w, h = self.img.size
+        a, b = max(0, math.floor(min(v[0], v[2]))), max(0, math.floor(min(v[1], v[3])))
+        c, d = min(w, math.ceil(max(v[0], v[2]))), min(h, math.ceil(max(v[1], v[3])))
+        return (a, b, c, d) if c > a and d > b else None
+
+    def _scratch(self, scale: int) -> Canvas:
+        """A canvas of one drawn pixel outside this image: what is drawn on it is lost."""
+        from PIL import Image
+
+        return self._child(Image.new("RGB", (1, 1), "white"), scale, -1e9, -1e9)
 
     @contextlib.contextmanager
     def clipped(self, x0: float, y0: float, x1: float, y1: float) -> Iterator[Canvas]:
         """A canvas on the box ``x0, y0 .. x1, y1`` [px] of this one: what is drawn on it
-        is clipped to the box (put back when the block ends)."""
-        a, b, c, d = self._box(x0, y0, x1, y1)
+        is clipped to the box (and the image; put back when the block ends)."""
+        box = self._box(x0, y0, x1, y1)
+        if box is None:
+            yield self._scratch(self.s)
+            return
+        a, b, c, d = box
         sub = self._child(self.img.crop((a, b, c, d)), self.s, self.ox + a / self.s,
                           self.oy + b / self.s)
         yield sub
@@ -359,13 +423,18 @@ class Canvas:
         """A white canvas on the box ``x0, y0 .. x1, y1`` [px] drawn ``scale`` times this
         one's resolution (a multiple of it), reduced and put over the box when the block
         ends: lines and shapes drawn on it are smooth; text drawn here directly is sharp
-        (FreeType smooths it at its size, as matplotlib does)."""
+        (FreeType smooths it at its size, as matplotlib does). Only the part of the box on
+        the image is drawn (nothing when the box is empty or off the image)."""
         from PIL import Image
 
         if scale % self.s:
             raise ValueError(f"a layer's scale {scale} is not a multiple of {self.s}")
         k = scale // self.s
-        a, b, c, d = self._box(x0, y0, x1, y1)
+        box = self._box(x0, y0, x1, y1)
+        if box is None:
+            yield self._scratch(scale)
+            return
+        a, b, c, d = box
         img = Image.new("RGB", ((c - a) * k, (d - b) * k), "white")
         sub = self._child(img, scale, self.ox + a / self.s, self.oy + b / self.s)
         yield sub
