@@ -67,6 +67,11 @@ def _runs(case: str) -> tuple[dict, dict]:
     if case == "tiny":  # values of 1e-290: matplotlib views them as -0.05 .. 0.05
         r = make_result("SMC")
         return {"SMC": dataclasses.replace(r, s=r.s * 1e-290, e=r.e * 1e-310)}, kw
+    if case == "labels":  # hidden ("_"), a run named like a reference, two lines
+        r = three()
+        runs = {"_hidden": r["PID"], "reference model": r["SMC"], "a\nb": r["STSMC"],
+                "2 % band": make_result("SMC", tau=0.5)}
+        return runs, {"zoom": "auto", "disturbance_window": (1.0, 1.5)}
     assert case == "one_unzoomed"
     return {"SMC": make_result("SMC")}, {"zoom": None, "disturbance_window": (1.0, 1.5)}
 
@@ -92,7 +97,7 @@ def _pairs(case: str):
 
 @pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed", "scaled",
                                   "scaled_neg", "one_sample", "one_sample_zoomed",
-                                  "zoom_outside", "tiny"])
+                                  "zoom_outside", "tiny", "labels"])
 def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
     for name, fig, spec in _pairs(case):
         fig.canvas.draw()
@@ -196,6 +201,19 @@ def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
         vlo, vhi = ax.get_ylim()
         assert all(vlo - 1e-10 * (vhi - vlo) <= v <= vhi + 1e-10 * (vhi - vlo)
                    for v in ours.values), (lo, hi, nbins)
+
+
+def test_the_legend_by_kind_not_by_label():
+    """Runs first, then the references, then the marks, one entry per label, none for a
+    label starting with "_" (both renderers: :func:`.content.legend_order`); a run named
+    as a mark drawn before it ("2 % band") shares the mark's entry, as in matplotlib."""
+    runs, kw = _runs("labels")
+    spec = per_joint_spec(runs, "positions", run_index=0, **kw)
+    labels = [e.label for e in spec.legend]
+    assert labels == ["reference model", "a\nb", "reference", "disturbance", "2 % band"]
+    assert [e.kind for e in spec.legend] == ["line", "line", "line", "patch", "patch"]
+    fig = plots.plot_positions(runs, **kw)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == labels
 
 
 # ----------------------------------------------------------------------------- the PNGs

@@ -74,6 +74,22 @@ def grid_shape(n: int) -> tuple[int, int]:
     return math.ceil(n / ncols), ncols
 
 
+#: The figure legend's groups, in its order: the runs, the references, the marks.
+RUN, REFERENCE, MARK = 0, 1, 2
+
+
+def legend_order(items: Sequence[tuple[str, int]]) -> list[int]:
+    """Which of the labelled items ``(label, group)`` (in the order the axes draw them)
+    the figure legend shows, in its order: the first item of each label, none whose label
+    is empty or starts with ``_`` (matplotlib's hidden artists), the :data:`RUN` group
+    first, then :data:`REFERENCE`, then :data:`MARK` (each in the order drawn)."""
+    first: dict[str, int] = {}
+    for i, (label, _group) in enumerate(items):
+        if label and not label.startswith("_"):
+            first.setdefault(label, i)
+    return sorted(first.values(), key=lambda i: items[i][1])
+
+
 def figure_title(runs: Mapping[str, SimResult], what: str) -> str:
     """``what``, with the scenario's name when all runs share one."""
     scenarios = {res.scenario for res in runs.values() if res.scenario}

@@ -16,15 +16,16 @@ from matplotlib.lines import Line2D
 
 from arm3dof.simulate import SimResult
 
+from .content import MARK, REFERENCE, RUN, legend_columns, legend_order
 from .content import figure_title as _title
 from .content import grid_shape as _grid
-from .content import legend_columns
 from .content import unique_refs as _unique_refs
 from .style import _REF_STYLE
 
 __all__ = ["_grid", "_title", "_unique_refs"]
 
 _DIVERGED_GID = "arm3dof-diverged"
+_REFERENCE_GID = "arm3dof-reference"
 
 
 
@@ -66,27 +67,26 @@ def _draw_refs(ax: Axes, refs: Sequence[tuple[str, SimResult]], attr: str, j: in
     for i, (rlabel, rres) in enumerate(refs):
         lab = "reference" if len(refs) == 1 else f"reference ({rlabel})"
         style = _REF_STYLE if i == 0 else {**_REF_STYLE, "linestyle": ":"}
-        ax.plot(rres.t, getattr(rres, attr)[:, j], label=lab, zorder=3, **style)
+        ax.plot(rres.t, getattr(rres, attr)[:, j], label=lab, zorder=3, gid=_REFERENCE_GID,
+                **style)
 
 
 def _legend(fig: Figure, axes: Sequence[Axes]) -> None:
-    """One legend under the figure: the runs, then the references, then the marks (lines
-    have a label; marks are patches and collections)."""
-    handles: dict[str, Artist] = {}
+    """One legend under the figure (:func:`.content.legend_order`): the runs, then the
+    references (lines of the gid :data:`_REFERENCE_GID`), then the marks (patches and
+    collections)."""
+    items: list[tuple[str, int]] = []
+    handles: list[Artist] = []
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(lab, h)
-    if not handles:
+            group = (MARK if not isinstance(h, Line2D) else
+                     REFERENCE if h.get_gid() == _REFERENCE_GID else RUN)
+            items.append((lab, group))
+            handles.append(h)
+    order = legend_order(items)
+    if not order:
         return
-
-    def group(item: tuple[str, Artist]) -> int:
-        label, h = item
-        if not isinstance(h, Line2D):
-            return 2
-        return 1 if label.startswith("reference") else 0
-
-    ordered = sorted(handles.items(), key=group)
     per_row = legend_columns(fig.get_figwidth())
-    fig.legend([h for _, h in ordered], [lab for lab, _ in ordered],
+    fig.legend([handles[i] for i in order], [items[i][0] for i in order],
                loc="outside lower center" if fig.get_layout_engine() else "lower center",
-               borderaxespad=0.0, ncols=min(len(ordered), per_row), frameon=False)
+               borderaxespad=0.0, ncols=min(len(order), per_row), frameon=False)

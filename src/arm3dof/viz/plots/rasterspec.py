@@ -15,8 +15,11 @@ from arm3dof.simulate import SimResult
 
 from ..raster.axes import Entry
 from .content import (
+    MARK,
     OVERVIEW_ROWS,
     PER_JOINT,
+    REFERENCE,
+    RUN,
     Curve,
     PanelContent,
     _Series,
@@ -24,6 +27,7 @@ from .content import (
     figure_title,
     grid_shape,
     legend_columns,
+    legend_order,
     limit_note,
     overview_size,
     panel_content,
@@ -82,31 +86,34 @@ class FigureSpec:
 
 
 def legend_entries(panels: Sequence[PanelContent]) -> list[Entry]:
-    """One entry per label, as matplotlib's figure legend orders them: the runs, then the
-    references, then the marks (each group in the order the axes show them)."""
-    seen: dict[str, tuple[int, Entry]] = {}
+    """The figure legend's entries (:func:`~.content.legend_order`: one per label, the
+    runs, then the references, then the marks), from the axes in the order they draw
+    their artists (as the matplotlib figures' legend takes them)."""
+    items: list[tuple[str, int]] = []
+    entries: list[Entry] = []
 
     def add(group: int, e: Entry) -> None:
-        seen.setdefault(e.label, (group, e))
+        items.append((e.label, group))
+        entries.append(e)
 
     for p in panels:
         if p.windows:
-            add(2, Entry(DISTURBANCE_LABEL, "patch", DISTURBANCE[0], alpha=DISTURBANCE[1]))
+            add(MARK, Entry(DISTURBANCE_LABEL, "patch", DISTURBANCE[0], alpha=DISTURBANCE[1]))
         if p.band is not None:
-            add(2, Entry(BAND_LABEL, "patch", BAND[0], alpha=BAND[1]))
+            add(MARK, Entry(BAND_LABEL, "patch", BAND[0], alpha=BAND[1]))
         for c in p.refs:
-            add(1, Entry(c.label, "line", c.color, c.style[0], c.style[1]))
+            add(REFERENCE, Entry(c.label, "line", c.color, c.style[0], c.style[1]))
         for c in p.runs:
-            add(0, Entry(c.label, "line", c.color, c.style[0], c.style[1],
-                         marker="x" if c.diverged and _has_finite(c) else "",
-                         size=CROSS_SIZE))
+            add(RUN, Entry(c.label, "line", c.color, c.style[0], c.style[1],
+                           marker="x" if c.diverged and _has_finite(c) else "",
+                           size=CROSS_SIZE))
         if p.peaks:
             _, y, color = p.peaks[0]
-            add(2, Entry(PEAK_LABEL, "marker", color, marker="v" if y >= 0 else "^",
-                         size=PEAK_SIZE))
+            add(MARK, Entry(PEAK_LABEL, "marker", color, marker="v" if y >= 0 else "^",
+                            size=PEAK_SIZE))
         if p.limits:
-            add(2, Entry(LIMIT_LABEL, "line", LIMIT[0], LIMIT[1], LIMIT[2]))
-    return [e for _, e in sorted(seen.values(), key=lambda ge: ge[0])]
+            add(MARK, Entry(LIMIT_LABEL, "line", LIMIT[0], LIMIT[1], LIMIT[2]))
+    return [entries[i] for i in legend_order(items)]
 
 
 def _has_finite(c: Curve) -> bool:

@@ -120,13 +120,14 @@ class Entry:
 
 @dataclass(frozen=True)
 class LegendBox:
-    """A legend's columns of entries and its size [px]."""
+    """A legend's columns of entries, its size and its rows' heights [px] (a row as high
+    as its highest entry: a label of several lines takes their height)."""
 
     columns: list[list[Entry]]
     col_widths: list[float]
     width: float
     height: float
-    row_h: float
+    row_hs: list[float]
 
 
 #: matplotlib's legend geometry [font sizes]: handle length and height, pads and spacing.
@@ -146,13 +147,15 @@ def legend_box(c: Canvas, entries: Sequence[Entry], ncols: int,
         cols.append(list(entries[k:k + m]))
         k += m
     em = c.pt(size)
-    row_h = max(c.line_height(size), _HANDLE_H * em)
+    one = max(c.line_height(size), _HANDLE_H * em)
     widths = [_HANDLE_L * em + _TEXT_PAD * em + max(c.text_width(e.label, size) for e in col)
               for col in cols if col]
     rows = max(len(col) for col in cols)
+    row_hs = [max([one] + [c.text_height(col[r].label, size) for col in cols
+                           if r < len(col) and "\n" in col[r].label]) for r in range(rows)]
     width = sum(widths) + _COL_SP * em * (len(widths) - 1) + 2 * _BORDER * em
-    height = rows * row_h + (rows - 1) * _LABEL_SP * em + 2 * _BORDER * em
-    return LegendBox([col for col in cols if col], widths, width, height, row_h)
+    height = sum(row_hs) + (rows - 1) * _LABEL_SP * em + 2 * _BORDER * em
+    return LegendBox([col for col in cols if col], widths, width, height, row_hs)
 
 
 def draw_legend(c: Canvas, box: LegendBox, cx: float, bottom: float,
@@ -163,7 +166,7 @@ def draw_legend(c: Canvas, box: LegendBox, cx: float, bottom: float,
     top = bottom - box.height + _BORDER * em
     for col, w in zip(box.columns, box.col_widths, strict=True):
         for r, e in enumerate(col):
-            ym = top + r * (box.row_h + _LABEL_SP * em) + box.row_h / 2
+            ym = top + sum(box.row_hs[:r]) + r * _LABEL_SP * em + box.row_hs[r] / 2
             _handle(c, e, x, ym, _HANDLE_L * em, _HANDLE_H * em)
             c.text(x + (_HANDLE_L + _TEXT_PAD) * em, ym, e.label, size, anchor="lm")
         x += w + _COL_SP * em
