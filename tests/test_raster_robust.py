@@ -157,3 +157,35 @@ def test_a_layer_on_the_image_draws_as_before():
             a.marker("v", 39.0, 2.0, 6.0, face="red", edge="black")
         out.append(np.asarray(Image.open(io.BytesIO(c.png()))))
     assert np.array_equal(out[0], out[1])
+
+
+# ----------------------------------------------------------------------------- dashes
+
+
+@pytest.mark.parametrize("style", ["--", ":", "-.", (0, (6.0, 1.6, 1.4, 1.6)),
+                                   (0, (1.3, 1.3))])
+@pytest.mark.parametrize(("width", "scale"), [(0.8, 1), (1.6, 1), (1.6, 3), (2.0, 3)])
+def test_dashes_are_as_long_as_matplotlibs(style, width: float, scale: int):
+    """Each dash and gap of a horizontal line covers its length (matplotlib's pattern,
+    scaled by the line width) to a third of a pixel, whether drawn at the image's
+    resolution (a legend) or supersampled (an axes)."""
+    from arm3dof.viz.raster.canvas import dash_pattern
+
+    base = {"--": (3.7, 1.6), ":": (1.0, 1.65), "-.": (6.4, 1.6, 1.0, 1.6)}
+    pattern = dash_pattern(style, width)
+    expect = [v * width for v in (base[style] if isinstance(style, str) else style[1])]
+    assert pattern == pytest.approx(expect)
+    c = Canvas(3.0, 0.2, 100, scale)
+    c.segments([np.array([[0.0, 10.0], [300.0, 10.0]])], "black", width, pattern,
+               round_joints=False)
+    ink = 1.0 - np.asarray(Image.open(io.BytesIO(c.png())).convert("L"), float) / 255.0
+    cover = ink.sum(axis=0) / ink.sum(axis=0).max()  # per column, 1 where fully inked
+    px = 100 / 72.0
+    period = sum(pattern) * px
+    periods = int(250 // period)
+    on = sum(pattern[0::2]) * px * periods
+    drawn = cover[:int(round(periods * period))].sum()
+    # each dash to within a third of a pixel on average, half at scale 1 (Pillow's line
+    # covers a pixel more than its length: a dash 1 px longer, if not made up for)
+    ndash = periods * len(pattern[0::2])
+    assert abs(drawn - on) / ndash < (0.55 if scale == 1 else 0.34), (drawn, on, ndash)

@@ -77,16 +77,24 @@ def rgba(color: Color, alpha: float = 1.0) -> tuple[int, int, int, int]:
 
 def dash_pattern(style: Any, width: float) -> tuple[float, ...] | None:
     """The on/off lengths [pt] of a matplotlib line style drawn ``width`` [pt] wide (None:
-    solid): ``"-"``, ``"--"``, ``":"``, ``"-."`` (scaled by the width, as matplotlib
-    does) or ``(offset, (on, off, ...))``."""
+    solid): ``"-"``, ``"--"``, ``":"``, ``"-."`` or ``(offset, (on, off, ...))``, in line
+    widths, scaled by the width as matplotlib does (``lines.scale_dashes``)."""
     if style in (None, "-", "solid", ""):
         return None
-    if isinstance(style, str):
-        base = _DASHES[style]
-    else:
-        base = tuple(float(v) for v in style[1])
-    return tuple(v * max(width, 1.0) for v in base) if isinstance(style, str) else tuple(
-        v * width for v in base)
+    base = _DASHES[style] if isinstance(style, str) else tuple(float(v) for v in style[1])
+    return tuple(v * width for v in base)
+
+
+def _drawn_dashes(dashes: tuple[float, ...], px: float) -> np.ndarray:
+    """The on/off lengths [drawn px] to give Pillow for ``dashes`` [pt] (``px`` drawn px
+    per pt): Pillow's line covers both its end pixels, one more than its length, so each
+    dash is given 1 px shorter (at most half of it) and the gap after it 1 px longer."""
+    p = np.asarray(dashes, dtype=float) * px
+    n = len(p) // 2 * 2
+    trim = np.minimum(1.0, 0.5 * p[0:n:2])
+    p[0:n:2] -= trim
+    p[1:n:2] += trim
+    return p
 
 
 class Canvas:
@@ -330,7 +338,7 @@ class Canvas:
         fill = rgba(color)
         # Pillow rounds the joints in Python (a pie slice per vertex): only for few points
         joint = "curve" if round_joints and w > 2 else None
-        pattern = None if dashes is None else np.asarray(dashes) * self.pt(1.0) * self.s
+        pattern = None if dashes is None else _drawn_dashes(dashes, self.pt(1.0) * self.s)
         iw, ih = self.img.size
         pad = 2.0 * w + 2.0
         box = (-pad, -pad, iw + pad, ih + pad)  # the image, where the lines show
