@@ -64,6 +64,10 @@ def _runs(case: str) -> tuple[dict, dict]:
         return {"SMC": make_result("SMC", T=1), "PID": make_result("PID", T=1)}, kw
     if case == "zoom_outside":  # the zoom shows no sample: the whole run's values
         return three(), {"zoom": (20.0, 30.0), "disturbance_window": (1.0, 1.5)}
+    if case == "tiny_span":  # a span of 1e-11: the ticks measured are the ones drawn
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, s=r.s * 7e-12 + 0.37 * 7e-12)}, {
+            "zoom": None, "disturbance_window": None}
     if case == "tiny":  # values of 1e-290: matplotlib views them as -0.05 .. 0.05
         r = make_result("SMC")
         return {"SMC": dataclasses.replace(r, s=r.s * 1e-290, e=r.e * 1e-310)}, kw
@@ -97,7 +101,7 @@ def _pairs(case: str):
 
 @pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed", "scaled",
                                   "scaled_neg", "one_sample", "one_sample_zoomed",
-                                  "zoom_outside", "tiny", "labels"])
+                                  "zoom_outside", "tiny", "tiny_span", "labels"])
 def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
     for name, fig, spec in _pairs(case):
         fig.canvas.draw()

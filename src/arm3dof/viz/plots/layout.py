@@ -81,7 +81,7 @@ def _tick_labels(axis: Axis) -> tuple[list[str], str]:
     if not axis.get_visible():
         return [], ""
     lo, hi = sorted(axis.get_view_interval())
-    tol = 1e-10 * max(1.0, abs(hi - lo))
+    tol = 1e-10 * (hi - lo)  # the ticks matplotlib draws (Axis._update_ticks)
     labels: list[str] = []
     offset = ""
     for locator, fmt in ((axis.get_major_locator(), axis.get_major_formatter()),
@@ -110,7 +110,7 @@ def _overhang(ax: Axes, renderer: RendererBase) -> float:
         return 0.0
     lo, hi = sorted(axis.get_view_interval())
     locs = np.asarray(axis.get_major_locator()(), dtype=float)
-    tol = 1e-10 * max(1.0, abs(hi - lo))
+    tol = 1e-10 * (hi - lo)  # the ticks matplotlib draws (Axis._update_ticks)
     locs = locs[(locs >= lo - tol) & (locs <= hi + tol)]
     if locs.size == 0:
         return 0.0
