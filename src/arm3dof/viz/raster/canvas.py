@@ -344,6 +344,12 @@ class Canvas:
         box = (-pad, -pad, iw + pad, ih + pad)  # the image, where the lines show
         for part in parts:
             drawn = (np.asarray(part, dtype=float) - (self.ox, self.oy)) * self.s
+            if len(drawn) < 2:
+                continue
+            lo, hi = drawn.min(axis=0).tolist(), drawn.max(axis=0).tolist()
+            if lo[0] >= box[0] and lo[1] >= box[1] and hi[0] <= box[2] and hi[1] <= box[3]:
+                self._line(drawn, fill, w, joint, pattern)  # finite and on the image
+                continue
             for piece in paths.finite_runs(drawn):
                 for q in paths.clip(piece, box):
                     self._line(q, fill, w, joint, pattern)
