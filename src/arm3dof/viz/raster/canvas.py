@@ -289,7 +289,7 @@ class Canvas:
         if not all(math.isfinite(v) for v in (*xs, *ys)):
             return False
         a, b, c, d = self._bounded(min(xs), min(ys), max(xs), max(ys), pad)
-        return a <= c and b <= d and max(xs) >= -pad and max(ys) >= -pad
+        return a <= c and b <= d
 
     def polygon(self, xy: Sequence[tuple[float, float]], fill: Color | None,
                 edge: Color | None = None, width: float = 0.0) -> None:
