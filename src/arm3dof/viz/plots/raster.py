@@ -105,6 +105,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     # the y ticks on the provisional axes (their height is all they depend on): the room
     # their labels and offset texts take, as fit_grid measures it
     yticks: dict[tuple[int, int], Ticks] = {}
+    prov_h = ah
     for r, k, p in cells:
         yticks[r, k] = _value_ticks(p, ah, dpi)
         if yticks[r, k].offset:
@@ -113,6 +114,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
                 top += extra
             else:
                 gaps[r - 1] += extra
+    xticks: dict[tuple[int, int], Ticks] = {}
     tick_w = [0.0] * ncols
     label_h = [0.0] * ncols
     title_w = [0.0] * ncols
@@ -124,7 +126,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
             label_h[k] = max(label_h[k], c.line_height(LABEL_PT))
         if p.title:
             title_w[k] = max(title_w[k], c.text_width(p.title, p.title_size))
-        xt = _time_ticks(p, p.content.xlim)
+        xt = xticks[r, k] = _time_ticks(p, p.content.xlim)
         if xt.values and p.xlabels:
             a, b = p.content.xlim
             x_px = (xt.values[-1] - a) / (b - a) * prov_w
@@ -155,9 +157,10 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     placed = []
     for r, k, p in cells:
         f = Frame(xs[k], ys[r], xs[k] + aw, ys[r] + ah, p.content.xlim, p.content.ylim)
-        xt = _time_ticks(p, p.content.xlim)
+        xt = xticks[r, k]
         # the ticks drawn: for the final height (matplotlib picks them when it draws)
-        placed.append(Placed(p, f, xt, _value_ticks(p, ah, dpi),
+        yt = yticks[r, k] if ah == prov_h else _value_ticks(p, ah, dpi)
+        placed.append(Placed(p, f, xt, yt,
                              f.x0 - tick - tick_w[k] - labelpad,
                              f.y1 + tick + (xtick_h if p.xlabels else 0.0) + labelpad))
     return Layout(c, placed, legend, H - margin, (1.0 - _SUPTITLE_Y) * H)

@@ -334,6 +334,12 @@ class Canvas:
         """Polylines [px], each an (N, 2) array, ``width`` [pt] wide, dashed by the on/off
         lengths ``dashes`` [pt] (the pattern carried on along each polyline); broken where
         a point is not finite, cut where they leave the image."""
+        self._segments(parts, color, width, dashes, round_joints, checked=False)
+
+    def _segments(self, parts: Sequence[np.ndarray], color: Color, width: float,
+                  dashes: tuple[float, ...] | None, round_joints: bool, checked: bool
+                  ) -> None:
+        """:meth:`segments`; ``checked``: the parts are known finite and on the image."""
         w = max(1, round(self.pt(width) * self.s))
         fill = rgba(color)
         # Pillow rounds the joints in Python (a pie slice per vertex): only for few points
@@ -346,9 +352,8 @@ class Canvas:
             drawn = (np.asarray(part, dtype=float) - (self.ox, self.oy)) * self.s
             if len(drawn) < 2:
                 continue
-            lo, hi = drawn.min(axis=0).tolist(), drawn.max(axis=0).tolist()
-            if lo[0] >= box[0] and lo[1] >= box[1] and hi[0] <= box[2] and hi[1] <= box[3]:
-                self._line(drawn, fill, w, joint, pattern)  # finite and on the image
+            if checked or _inside(drawn, box):
+                self._line(drawn, fill, w, joint, pattern)
                 continue
             for piece in paths.finite_runs(drawn):
                 for q in paths.clip(piece, box):
@@ -372,16 +377,18 @@ class Canvas:
         """The curve through ``(x[i], y[i])`` [px] (NaN breaks it), clipped to ``clip``
         (x0, y0, x1, y1 [px]; the line ends where it leaves the box) and thinned to at most
         four points per drawn pixel column."""
-        if clip is None:  # the image's edges: a line leaving it is cut beyond them
-            pad = self.pt(width) * 2 + 2
-            x0, y0, x1, y1 = self.clip_box()
-            box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-        else:
-            box = clip
+        pad = self.pt(width) * 2 + 2  # the image's edges: a line leaving it is cut beyond
+        x0, y0, x1, y1 = self.clip_box()
+        box = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+        if clip is not None:
+            box = (max(box[0], clip[0]), max(box[1], clip[1]), min(box[2], clip[2]),
+                   min(box[3], clip[3]))
+            if not (box[0] <= box[2] and box[1] <= box[3]):
+                return
         pts = np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
         parts = [paths.thin(c, self.s) for piece in paths.finite_runs(pts)
                  for c in paths.clip(piece, box)]
-        self.segments(parts, color, width, dashes)
+        self._segments(parts, color, width, dashes, True, checked=True)
 
     def clip_box(self) -> tuple[float, float, float, float]:
         """This image's extent in the figure [px]."""
@@ -460,6 +467,16 @@ class Canvas:
         """The image reduced to its size, as PNG bytes (zlib ``compress_level``)."""
         img = self.img.reduce(self.s) if self.s > 1 else self.img
         return encode_png(np.asarray(img), compress_level)
+
+
+def _inside(q: np.ndarray, box: tuple[float, float, float, float]) -> bool:
+    """Whether the points ``q`` (N, 2) are finite and inside ``box`` (x0, y0, x1, y1)."""
+    if len(q) <= 4:  # a tick or a grid line: in Python (NaN compares false)
+        v = q.ravel().tolist()
+        return (all(box[0] <= x <= box[2] for x in v[0::2])
+                and all(box[1] <= y <= box[3] for y in v[1::2]))
+    lo, hi = q.min(axis=0).tolist(), q.max(axis=0).tolist()
+    return lo[0] >= box[0] and lo[1] >= box[1] and hi[0] <= box[2] and hi[1] <= box[3]
 
 
 def encode_png(rgb: np.ndarray, compress_level: int = 1) -> bytes:
