@@ -50,6 +50,32 @@ def _runs(case: str) -> tuple[dict, dict]:
                                             torque_limit=np.array([20, 1e4, 8, 20, 20, 20.0]))
         kw["disturbance_window"] = (2.0, 2.5)
         return runs, kw
+    if case == "scaled":  # offset texts and powers of ten on the y axes (item: room)
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, u=r.u * 1e-3 + 12345.678, s=r.s * 1e-7,
+                                           v=r.v * 1e12, e=r.e * 1e7)}, kw
+    if case == "scaled_neg":
+        r = make_result("STSMC", 7)
+        return {"STSMC": dataclasses.replace(r, u=r.u * 1e-4 - 98765.4321, q=r.q * 1e12,
+                                             s=r.s * 1e-12 + 0.37e-12)}, kw
+    if case == "one_sample":  # t0 == t1: matplotlib widens the time limits
+        return {"SMC": make_result("SMC", T=1)}, {"zoom": None, "disturbance_window": None}
+    if case == "one_sample_zoomed":
+        return {"SMC": make_result("SMC", T=1), "PID": make_result("PID", T=1)}, kw
+    if case == "zoom_outside":  # the zoom shows no sample: the whole run's values
+        return three(), {"zoom": (20.0, 30.0), "disturbance_window": (1.0, 1.5)}
+    if case == "tiny_span":  # a span of 1e-11: the ticks measured are the ones drawn
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, s=r.s * 7e-12 + 0.37 * 7e-12)}, {
+            "zoom": None, "disturbance_window": None}
+    if case == "tiny":  # values of 1e-290: matplotlib views them as -0.05 .. 0.05
+        r = make_result("SMC")
+        return {"SMC": dataclasses.replace(r, s=r.s * 1e-290, e=r.e * 1e-310)}, kw
+    if case == "labels":  # hidden ("_"), a run named like a reference, two lines
+        r = three()
+        runs = {"_hidden": r["PID"], "reference model": r["SMC"], "a\nb": r["STSMC"],
+                "2 % band": make_result("SMC", tau=0.5)}
+        return runs, {"zoom": "auto", "disturbance_window": (1.0, 1.5)}
     assert case == "one_unzoomed"
     return {"SMC": make_result("SMC")}, {"zoom": None, "disturbance_window": (1.0, 1.5)}
 
@@ -73,11 +99,14 @@ def _pairs(case: str):
 # ----------------------------------------------------------------------------- agreement
 
 
-@pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed"])
+@pytest.mark.parametrize("case", ["three", "seven", "six_limits", "one_unzoomed", "scaled",
+                                  "scaled_neg", "one_sample", "one_sample_zoomed",
+                                  "zoom_outside", "tiny", "tiny_span", "labels"])
 def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
     for name, fig, spec in _pairs(case):
         fig.canvas.draw()
         lay = layout(spec)
+        assert draw_png(spec).startswith(b"\x89PNG"), name  # and it draws
         assert (lay.canvas.width, lay.canvas.height) == tuple(
             round(v) for v in fig.bbox.size), name
         assert len(fig.axes) == len(lay.axes), name
@@ -136,6 +165,59 @@ def test_ticks_as_matplotlibs_locator_and_formatter():
         assert labels == ours.labels, (lo, hi, nbins)
         assert np.allclose(values, ours.values)
         assert ax.yaxis.get_major_formatter().get_offset() == ours.offset
+
+
+def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
+    """Spans from 1e-300 to 1e300, around 0, near their size, or offset by up to 1e17
+    spans (the offset text) or anywhere; some of no span at all (matplotlib widens them):
+    the ticks inside the view and their labels are matplotlib's."""
+    import warnings
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    rng = np.random.default_rng(3)
+    cases = [(-3.32e-15, 3.99e-15, 5), (1e-290, 3e-290, 5), (0.0, 0.0, 5), (7.0, 7.0, 4),
+             (1e300, 1e300, 5), (-1e-300, 1e-300, 9), (12345.678, 12345.679, 5)]
+    for i in range(600):
+        span = 10 ** rng.uniform(-300, 300)
+        centre = [0.0, span * 10 ** rng.uniform(0, 3), span * 10 ** rng.uniform(3, 17),
+                  10 ** rng.uniform(-300, 300)][i % 4] * rng.choice([-1, 1])
+        lo = centre + rng.uniform(-1, 1) * span
+        hi = lo if i % 50 == 7 else lo + span * rng.uniform(0.01, 10)
+        cases.append((lo, hi, int(rng.integers(1, 10))))
+    for i, (lo, hi, nbins) in enumerate(cases):
+        steps = [1, 2, 2.5, 5, 10] if i % 2 else [1, 2, 5, 10]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "identical low and high ylims"
+            ax.set_ylim(lo, hi)
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        values, labels = _shown(ax.yaxis)
+        ours = linear_ticks(lo, hi, nbins, steps)
+        assert labels == ours.labels, (lo, hi, nbins)
+        assert np.allclose(values, ours.values, rtol=1e-9, atol=0), (lo, hi, nbins)
+        assert ax.yaxis.get_major_formatter().get_offset() == ours.offset, (lo, hi, nbins)
+        vlo, vhi = ax.get_ylim()
+        assert all(vlo - 1e-10 * (vhi - vlo) <= v <= vhi + 1e-10 * (vhi - vlo)
+                   for v in ours.values), (lo, hi, nbins)
+
+
+def test_the_legend_by_kind_not_by_label():
+    """Runs first, then the references, then the marks, one entry per label, none for a
+    label starting with "_" (both renderers: :func:`.content.legend_order`); a run named
+    as a mark drawn before it ("2 % band") shares the mark's entry, as in matplotlib."""
+    runs, kw = _runs("labels")
+    spec = per_joint_spec(runs, "positions", run_index=0, **kw)
+    labels = [e.label for e in spec.legend]
+    assert labels == ["reference model", "a\nb", "reference", "disturbance", "2 % band"]
+    assert [e.kind for e in spec.legend] == ["line", "line", "line", "patch", "patch"]
+    fig = plots.plot_positions(runs, **kw)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == labels
 
 
 # ----------------------------------------------------------------------------- the PNGs

@@ -25,7 +25,7 @@ from ..raster.axes import (
 )
 from ..raster.canvas import Canvas, dash_pattern
 from ..raster.ticks import Ticks, auto_bins, linear_ticks
-from .content import Curve
+from .content import MIN_AXES, Curve
 from .rasterspec import CROSS_SIZE, PEAK_SIZE, FigureSpec, PanelSpec
 from .style import BAND as BAND_STYLE
 from .style import DISTURBANCE, INSET_EDGE, INSET_TEXT, LIMIT, ZOOM_SHADE
@@ -68,6 +68,12 @@ def _time_ticks(spec: PanelSpec, xlim: tuple[float, float]) -> Ticks:
     return linear_ticks(xlim[0], xlim[1], nbins, steps)
 
 
+def _value_ticks(spec: PanelSpec, height: float, dpi: int) -> Ticks:
+    """The y ticks of an axes ``height`` [px] high (``nbins="auto"``)."""
+    nb = auto_bins(height * 72.0 / dpi, LABEL_PT, vertical=True)
+    return linear_ticks(*spec.content.ylim, nb)
+
+
 def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     """Place the axes of ``spec`` (see :func:`.layout.fit_grid`: equal axes, the room
     between them what their texts take, measured)."""
@@ -94,19 +100,21 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     top = margin + ((1.0 - _SUPTITLE_Y) * H + sup_h if sup_h else 0.0) + title_h[0]
     gaps = [below[r] + margin + title_h[r + 1] for r in range(nrows - 1)]
     bottom = below[-1] + margin + legend_h + (margin if legend_h else 0.0)
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
 
-    # the y ticks (they depend on the axes' height only), the offsets above the axes
+    # the y ticks on the provisional axes (their height is all they depend on): the room
+    # their labels and offset texts take, as fit_grid measures it
     yticks: dict[tuple[int, int], Ticks] = {}
+    prov_h = ah
     for r, k, p in cells:
-        nb = auto_bins(ah * 72.0 / dpi, LABEL_PT, vertical=True)
-        yticks[r, k] = linear_ticks(*p.content.ylim, nb)
+        yticks[r, k] = _value_ticks(p, ah, dpi)
         if yticks[r, k].offset:
             extra = c.line_height(LABEL_PT) + margin
             if r == 0:
                 top += extra
             else:
                 gaps[r - 1] += extra
+    xticks: dict[tuple[int, int], Ticks] = {}
     tick_w = [0.0] * ncols
     label_h = [0.0] * ncols
     title_w = [0.0] * ncols
@@ -118,7 +126,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
             label_h[k] = max(label_h[k], c.line_height(LABEL_PT))
         if p.title:
             title_w[k] = max(title_w[k], c.text_width(p.title, p.title_size))
-        xt = _time_ticks(p, p.content.xlim)
+        xt = xticks[r, k] = _time_ticks(p, p.content.xlim)
         if xt.values and p.xlabels:
             a, b = p.content.xlim
             x_px = (xt.values[-1] - a) / (b - a) * prov_w
@@ -133,7 +141,8 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
         between = [max(overhang[k - 1], spill[k - 1]) + margin + max(left[k], spill[k])
                    for k in range(1, ncols)]
         right = max(overhang[-1], spill[-1]) + margin
-        return between, lead, (W - margin - lead - sum(between) - right) / ncols
+        return between, lead, max(MIN_AXES, (W - margin - lead - sum(between) - right)
+                                  / ncols)
 
     aw = W / ncols
     for _ in range(8):
@@ -143,13 +152,16 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
         if converged:
             break
     xs = [margin + lead + k * aw + sum(between[:k]) for k in range(ncols)]
-    ah = (H - top - bottom - sum(gaps)) / nrows
+    ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     placed = []
     for r, k, p in cells:
         f = Frame(xs[k], ys[r], xs[k] + aw, ys[r] + ah, p.content.xlim, p.content.ylim)
-        xt = _time_ticks(p, p.content.xlim)
-        placed.append(Placed(p, f, xt, yticks[r, k], f.x0 - tick - tick_w[k] - labelpad,
+        xt = xticks[r, k]
+        # the ticks drawn: for the final height (matplotlib picks them when it draws)
+        yt = yticks[r, k] if ah == prov_h else _value_ticks(p, ah, dpi)
+        placed.append(Placed(p, f, xt, yt,
+                             f.x0 - tick - tick_w[k] - labelpad,
                              f.y1 + tick + (xtick_h if p.xlabels else 0.0) + labelpad))
     return Layout(c, placed, legend, H - margin, (1.0 - _SUPTITLE_Y) * H)
 
