@@ -78,6 +78,39 @@ def grid_shape(n: int) -> tuple[int, int]:
 RUN, REFERENCE, MARK = 0, 1, 2
 
 
+def fit_columns(width: float, margin: float, left: Sequence[float],
+                overhang: Sequence[float], title_w: Sequence[float]
+                ) -> tuple[list[float], float]:
+    """The columns of a grid of axes across a figure ``width`` px wide: ``(xs, aw)``, the
+    left edge of each column's axes and their common width [px].
+
+    ``left[k]``: what sits left of column k's axes (tick labels, y label) [px];
+    ``overhang[k]``: how far its last time label reaches past the right edge [px];
+    ``title_w[k]``: its widest axes title [px] — a title wider than its axes reaches out by
+    half the difference on either side, which depends on the width it leaves, so the width
+    is found from above by a few fixed-point steps. Shared by both renderers' layouts.
+    """
+    ncols = len(left)
+
+    def columns(aw: float) -> tuple[list[float], float, float]:
+        spill = [max(0.0, 0.5 * (title_w[k] - aw)) for k in range(ncols)]
+        lead = max(left[0], spill[0])
+        between = [max(overhang[k - 1], spill[k - 1]) + margin + max(left[k], spill[k])
+                   for k in range(1, ncols)]
+        right = max(overhang[-1], spill[-1]) + margin
+        return between, lead, max(MIN_AXES, (width - margin - lead - sum(between) - right)
+                                  / ncols)
+
+    aw = width / ncols
+    for _ in range(8):
+        between, lead, new_aw = columns(aw)
+        converged = new_aw >= aw - 0.05
+        aw = new_aw
+        if converged:
+            break
+    return [margin + lead + k * aw + sum(between[:k]) for k in range(ncols)], aw
+
+
 def legend_order(items: Sequence[tuple[str, int]]) -> list[int]:
     """Which of the labelled items ``(label, group)`` (in the order the axes draw them)
     the figure legend shows, in its order: the first item of each label, none whose label

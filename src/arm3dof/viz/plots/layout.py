@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.text import Text
 
-from .content import MIN_AXES
+from .content import MIN_AXES, fit_columns
 
 __all__ = ["fit_grid"]
 
@@ -204,24 +204,7 @@ def fit_grid(fig: Figure, grid: Grid) -> None:
     for _r, c, ax in cells:
         title_w[c] = max(title_w[c], _extent(fig, renderer, ax.title)[0])
 
-    def columns(aw: float) -> tuple[list[float], float, float]:
-        # a title wider than its axes reaches out by half the difference on either side
-        spill = [max(0.0, 0.5 * (title_w[c] - aw)) for c in range(ncols)]
-        lead = max(left[0], spill[0])
-        between = [max(overhang[c - 1], spill[c - 1]) + m.margin + max(left[c], spill[c])
-                   for c in range(1, ncols)]
-        right = max(overhang[-1], spill[-1]) + m.margin
-        return between, lead, max(MIN_AXES, (W - m.margin - lead - sum(between) - right)
-                                  / ncols)
-
-    aw = W / ncols  # from above: the spill depends on the width it leaves
-    for _ in range(8):
-        between, lead, new_aw = columns(aw)
-        converged = new_aw >= aw - 0.05
-        aw = new_aw
-        if converged:
-            break
-    xs = [m.margin + lead + c * aw + sum(between[:c]) for c in range(ncols)]
+    xs, aw = fit_columns(W, m.margin, left, overhang, title_w)
     ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     _place(grid, fig, xs, ys, aw, ah)

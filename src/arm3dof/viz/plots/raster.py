@@ -25,7 +25,7 @@ from ..raster.axes import (
 )
 from ..raster.canvas import Canvas, dash_pattern
 from ..raster.ticks import Ticks, auto_bins, linear_ticks
-from .content import MIN_AXES, Curve
+from .content import MIN_AXES, Curve, fit_columns
 from .rasterspec import CROSS_SIZE, PEAK_SIZE, FigureSpec, PanelSpec
 from .style import BAND as BAND_STYLE
 from .style import DISTURBANCE, INSET_EDGE, INSET_TEXT, LIMIT, ZOOM_SHADE
@@ -135,23 +135,7 @@ def layout(spec: FigureSpec, dpi: int = 100) -> Layout:
     left = [tick + tick_w[k] + (labelpad + label_h[k] if label_h[k] else 0.0)
             for k in range(ncols)]
 
-    def columns(aw: float) -> tuple[list[float], float, float]:
-        spill = [max(0.0, 0.5 * (title_w[k] - aw)) for k in range(ncols)]
-        lead = max(left[0], spill[0])
-        between = [max(overhang[k - 1], spill[k - 1]) + margin + max(left[k], spill[k])
-                   for k in range(1, ncols)]
-        right = max(overhang[-1], spill[-1]) + margin
-        return between, lead, max(MIN_AXES, (W - margin - lead - sum(between) - right)
-                                  / ncols)
-
-    aw = W / ncols
-    for _ in range(8):
-        between, lead, new_aw = columns(aw)
-        converged = new_aw >= aw - 0.05
-        aw = new_aw
-        if converged:
-            break
-    xs = [margin + lead + k * aw + sum(between[:k]) for k in range(ncols)]
+    xs, aw = fit_columns(W, margin, left, overhang, title_w)
     ah = max(MIN_AXES, (H - top - bottom - sum(gaps)) / nrows)
     ys = [top + r * ah + sum(gaps[:r]) for r in range(nrows)]
     placed = []
