@@ -141,10 +141,24 @@ def test_raster_figures_show_what_the_matplotlib_ones_show(case: str):
             assert abs(b.width - f.width) < 3 and abs(b.height - f.height) < 3, what
 
 
+def _agree(ax, lo, hi, nbins, steps, rtol, atol=0.0):
+    """matplotlib's default locator and formatter on ``ax`` (its y limits set) and
+    :func:`linear_ticks` give the same ticks, labels and offset text; ours returned."""
+    from matplotlib.ticker import MaxNLocator, ScalarFormatter
+
+    ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    values, labels = _shown(ax.yaxis)
+    ours = linear_ticks(lo, hi, nbins, steps)
+    assert labels == ours.labels, (lo, hi, nbins)
+    assert np.allclose(values, ours.values, rtol=rtol, atol=atol), (lo, hi, nbins)
+    assert ax.yaxis.get_major_formatter().get_offset() == ours.offset, (lo, hi, nbins)
+    return ours
+
+
 def test_ticks_as_matplotlibs_locator_and_formatter():
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
     fig = Figure()
     FigureCanvasAgg(fig)
@@ -158,13 +172,7 @@ def test_ticks_as_matplotlibs_locator_and_formatter():
         nbins = int(rng.integers(1, 10))
         steps = [1, 2, 2.5, 5, 10] if i % 2 else [1, 2, 5, 10]
         ax.set_ylim(lo, hi)
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
-        ax.yaxis.set_major_formatter(ScalarFormatter())
-        values, labels = _shown(ax.yaxis)
-        ours = linear_ticks(lo, hi, nbins, steps)
-        assert labels == ours.labels, (lo, hi, nbins)
-        assert np.allclose(values, ours.values)
-        assert ax.yaxis.get_major_formatter().get_offset() == ours.offset
+        _agree(ax, lo, hi, nbins, steps, rtol=1e-5, atol=1e-8)
 
 
 def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
@@ -175,7 +183,6 @@ def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator, ScalarFormatter
 
     fig = Figure()
     FigureCanvasAgg(fig)
@@ -195,13 +202,7 @@ def test_ticks_as_matplotlibs_from_1e_300_to_1e300():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "identical low and high ylims"
             ax.set_ylim(lo, hi)
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=nbins, steps=steps))
-        ax.yaxis.set_major_formatter(ScalarFormatter())
-        values, labels = _shown(ax.yaxis)
-        ours = linear_ticks(lo, hi, nbins, steps)
-        assert labels == ours.labels, (lo, hi, nbins)
-        assert np.allclose(values, ours.values, rtol=1e-9, atol=0), (lo, hi, nbins)
-        assert ax.yaxis.get_major_formatter().get_offset() == ours.offset, (lo, hi, nbins)
+        ours = _agree(ax, lo, hi, nbins, steps, rtol=1e-9)
         vlo, vhi = ax.get_ylim()
         assert all(vlo - 1e-10 * (vhi - vlo) <= v <= vhi + 1e-10 * (vhi - vlo)
                    for v in ours.values), (lo, hi, nbins)
